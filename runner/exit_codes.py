@@ -1,0 +1,6 @@
+"""Exit codes of the ``massgrade`` command line."""
+
+#: Bad input: the message names the file, key and value.
+EXIT_BAD_INPUT = 2
+#: A run was stopped by Ctrl-C or SIGTERM; the chunks recorded until then stay readable.
+EXIT_INTERRUPTED = 130
