@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.bootstrap import bootstrap_ci
 from analysis.summary import summarize_run
 
 #: Per-truck metric compared, and its unit, per quantity.
@@ -97,23 +98,12 @@ class PairedComparison:
         self.n_trucks_ = d.size
         self.mean_a_, self.mean_b_ = float(a.mean()), float(b.mean())
         self.mean_difference_ = float(d.mean())
-        self.ci_ = self._bootstrap(d)
+        self.ci_ = bootstrap_ci(d, self.n_resamples, self.confidence, self.seed)
         self.n_a_better_, self.n_b_better_ = int(np.sum(d < 0)), int(np.sum(d > 0))
         self.n_ties_ = d.size - self.n_a_better_ - self.n_b_better_
         self.share_a_better_ = self.n_a_better_ / d.size
         self.sign_test_p_ = sign_test_p(self.n_a_better_, self.n_b_better_)
         return self
-
-    def _bootstrap(self, d: np.ndarray) -> tuple[float, float]:
-        rng = np.random.default_rng(self.seed)
-        rows = max(1, 2_000_000 // d.size)  # resample in blocks of ≤ 2e6 draws
-        means = np.concatenate([
-            d[rng.integers(0, d.size, size=(min(rows, self.n_resamples - start), d.size))].mean(axis=1)
-            for start in range(0, self.n_resamples, rows)
-        ])
-        alpha = 1.0 - self.confidence
-        low, high = np.quantile(means, [alpha / 2, 1 - alpha / 2])
-        return float(low), float(high)
 
 
 def paired_rmse(summary: pd.DataFrame, a: str, b: str, quantity: str) -> pd.DataFrame:
