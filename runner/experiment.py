@@ -18,6 +18,11 @@ Every key is checked: an unknown key, a wrong type or an out-of-range value
 raises :class:`ExperimentError` naming the file, the table, the key and the
 value.  The ``faults`` key may also be the string ``"paper"``, the paper's
 outlier and noise-burst cases.
+
+A file may also hold a ``[grid]`` table of axes that expand into many
+experiments (:mod:`runner.grid`); such a file is read with
+:func:`read_experiment_document` and expanded there, while
+:func:`load_experiment` and :func:`parse_experiment` take one experiment only.
 """
 
 from __future__ import annotations
@@ -38,7 +43,10 @@ from runner.sensors import SensorConfig
 from sumo_net.fleet import FleetSpec
 from sumo_net.spec import NetworkSpec
 
-_TOP_KEYS = {"name", "seed", "run", "network", "fleet", "sensors", "faults", "estimators", "scoring"}
+#: Top-level keys of one experiment.
+TOP_KEYS = {"name", "seed", "run", "network", "fleet", "sensors", "faults", "estimators", "scoring"}
+#: The table of grid axes (expanded by :mod:`runner.grid`, not part of one experiment).
+GRID_TABLE = "grid"
 
 
 class ExperimentError(ValueError):
@@ -155,6 +163,9 @@ class Experiment:
         Where the experiment came from (file path or ``"<built-in default>"``).
     document : dict
         The parsed TOML, as given (kept for the run's copy and its id).
+    grid_point : dict
+        Dotted key -> value of the grid axes this experiment is a point of
+        (empty outside a grid; see :mod:`runner.grid`).
     """
 
     name: str
@@ -169,12 +180,35 @@ class Experiment:
     scoring: ScoringConfig
     source: str
     document: dict = field(repr=False)
+    grid_point: dict = field(default_factory=dict)
 
     @property
     def run_id(self) -> str:
         """Content hash of the experiment: same experiment and seed, same id."""
         blob = json.dumps(self.document, sort_keys=True, default=str).encode()
         return f"{self.name}-{hashlib.sha256(blob).hexdigest()[:10]}"
+
+    @property
+    def config_hash(self) -> str:
+        """SHA-256 (hex) of the resolved configuration, what a batch compares to skip a run.
+
+        It covers the validated values (defaults filled in, the network spec
+        file's content, the faults ``"paper"`` stands for) rather than the
+        text, so an edit that changes what runs changes the hash, and one that
+        only spells the same thing differently does not.
+        """
+        resolved = {
+            "name": self.name,
+            "seed": self.seed,
+            "run": dataclasses.asdict(self.run),
+            "network": {k: v for k, v in dataclasses.asdict(self.network).items() if k != "source"},
+            "fleet": dataclasses.asdict(self.fleet),
+            "sensors": dataclasses.asdict(self.sensors),
+            "faults": [dataclasses.asdict(f) for f in self.faults],
+            "estimators": [dataclasses.asdict(v) for v in self.estimators],
+            "scoring": dataclasses.asdict(self.scoring),
+        }
+        return hashlib.sha256(json.dumps(resolved, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def _table(doc: dict, key: str, source: str) -> dict:
@@ -276,10 +310,15 @@ def parse_experiment(doc: dict, source: str, base: Path) -> Experiment:
     ExperimentError
         Anything invalid; the message names ``source``, table, key and value.
     """
+    if GRID_TABLE in doc:
+        raise ExperimentError(
+            f"{source}: has a [{GRID_TABLE}] of axes, so it is many experiments: "
+            "run it with `massgrade batch`, or expand it with runner.grid.expand_grid"
+        )
     for key in doc:
-        if key not in _TOP_KEYS:
+        if key not in TOP_KEYS:
             raise ExperimentError(
-                f"{source}: unknown top-level key {key!r} (= {doc[key]!r}; allowed: {', '.join(sorted(_TOP_KEYS))})"
+                f"{source}: unknown top-level key {key!r} (= {doc[key]!r}; allowed: {', '.join(sorted(TOP_KEYS))})"
             )
     name = doc.get("name", "experiment")
     if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
@@ -310,6 +349,43 @@ def parse_experiment(doc: dict, source: str, base: Path) -> Experiment:
         raise ExperimentError(message if message.startswith(source) else f"{source}: {message}") from None
 
 
+def default_experiment_text() -> str:
+    """The built-in default experiment file, comments included (what ``massgrade init`` writes)."""
+    return resources.files("runner.experiments").joinpath("default.toml").read_text(encoding="utf-8")
+
+
+def read_experiment_document(path: str | Path | None = None) -> tuple[dict, str, Path]:
+    """Read an experiment file's TOML without validating it; ``None`` gives the built-in default.
+
+    Returns
+    -------
+    doc : dict
+        The parsed TOML.
+    source : str
+        The file name for messages (``"<built-in default experiment>"`` for None).
+    base : Path
+        The folder relative paths in the file are resolved against.
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    ExperimentError
+        The file is not valid TOML.
+    """
+    if path is None:
+        text, source, base = default_experiment_text(), "<built-in default experiment>", Path.cwd()
+    else:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"experiment file not found: {path}")
+        text, source, base = path.read_text(), str(path), path.parent
+    try:
+        return tomllib.loads(text), source, base
+    except tomllib.TOMLDecodeError as err:
+        raise ExperimentError(f"{source}: not valid TOML ({err})") from None
+
+
 def load_experiment(path: str | Path | None = None) -> Experiment:
     """Read and validate an experiment file; ``None`` gives the built-in default.
 
@@ -318,18 +394,7 @@ def load_experiment(path: str | Path | None = None) -> Experiment:
     FileNotFoundError
         No such file.
     ExperimentError
-        The file is not valid TOML or not a valid experiment.
+        The file is not valid TOML, not a valid experiment, or a grid of
+        experiments (see :func:`runner.grid.load_grid`).
     """
-    if path is None:
-        text = resources.files("runner.experiments").joinpath("default.toml").read_text()
-        source, base = "<built-in default experiment>", Path.cwd()
-    else:
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"experiment file not found: {path}")
-        text, source, base = path.read_text(), str(path), path.parent
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ExperimentError(f"{source}: not valid TOML ({err})") from None
-    return parse_experiment(doc, source, base)
+    return parse_experiment(*read_experiment_document(path))

@@ -132,3 +132,31 @@ def test_invalid_values_are_rejected_naming_key_and_value(doc, parts):
 def test_missing_experiment_file_raises_file_not_found_naming_it(tmp_path):
     with pytest.raises(FileNotFoundError, match="absent.toml"):
         load_experiment(tmp_path / "absent.toml")
+
+
+def test_config_hash_follows_what_runs_not_how_it_is_spelled():
+    implicit = parse_experiment({"name": "x"}, "a.toml", Path.cwd())
+    explicit = parse_experiment({"name": "x", "run": {"rows_per_chunk": RunConfig().rows_per_chunk}}, "b.toml", Path.cwd())
+    longer = parse_experiment({"name": "x", "run": {"duration_s": 1300.0}}, "a.toml", Path.cwd())
+    assert implicit.run_id != explicit.run_id  # the document differs ...
+    assert implicit.config_hash == explicit.config_hash  # ... what runs does not
+    assert longer.config_hash != implicit.config_hash
+    assert len(implicit.config_hash) == 64 and int(implicit.config_hash, 16) >= 0
+
+
+def test_config_hash_covers_the_network_spec_files_content(tmp_path):
+    with resources.as_file(resources.files("sumo_net.specs").joinpath("default.toml")) as source:
+        text = Path(source).read_text()
+    (tmp_path / "net.toml").write_text(text)
+    (tmp_path / "exp.toml").write_text('[network]\nspec = "net.toml"\n')
+    before = load_experiment(tmp_path / "exp.toml")
+    assert before.config_hash == parse_experiment({"network": {"spec": "default"}}, "d.toml", Path.cwd()).config_hash
+    (tmp_path / "net.toml").write_text(text.replace("lateral_accel_mps2 = 1.5", "lateral_accel_mps2 = 1.4", 1))
+    after = load_experiment(tmp_path / "exp.toml")
+    assert after.network.lateral_accel_mps2 == 1.4
+    assert after.run_id == before.run_id and after.config_hash != before.config_hash
+
+
+def test_one_experiment_is_not_a_grid():
+    with pytest.raises(ExperimentError, match=r"g\.toml: has a \[grid\].*massgrade batch"):
+        parse_experiment({"grid": {"seed": [1, 2]}}, "g.toml", Path.cwd())
