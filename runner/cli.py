@@ -25,7 +25,7 @@ import argparse
 import sys
 
 from analysis import cli as analysis_cli
-from runner import cli_batch, cli_logs, cli_paper, cli_run
+from runner import cli_batch, cli_init, cli_logs, cli_paper, cli_run
 from runner.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED
 from runner.experiment import ExperimentError
 from runner.slots import FleetFullError
@@ -34,7 +34,7 @@ from sumo_net import cli as net_cli
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "build_parser", "main"]
 
 #: Modules whose ``register(subparsers)`` adds their subcommands, in the order of ``massgrade --help``.
-COMMAND_MODULES = (cli_run, cli_batch, cli_logs, net_cli, analysis_cli, cli_paper)
+COMMAND_MODULES = (cli_init, cli_run, cli_batch, cli_logs, net_cli, analysis_cli, cli_paper)
 
 
 def build_parser() -> argparse.ArgumentParser:
