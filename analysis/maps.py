@@ -1,23 +1,33 @@
-"""Route-specific accuracy maps: estimator accuracy per road edge and along the route.
+"""``massgrade map``: accuracy per road segment as tables, a SUMO edgeData file and maps.
 
-Every scored sample (:mod:`analysis.samples`) is placed on its truck's route:
-its station s (horizontal distance from the route start, m) is interpolated
-in the scenario's truth table (:mod:`sumo_net.truth`) from the SUMO lane
-position p on its edge,
+Into ``RUN_DIR/maps/`` (or ``out_dir``) :func:`run_map` writes
 
-    s = interp(p; edge_pos_m(route, edge), s_m(route, edge)),
+* ``edges.csv`` — per network edge, pooled over every route and truck
+  (:func:`analysis.segments.network_edge_accuracy`);
+* ``route_edges.csv`` — per (route, edge) with the edge's designed geometry
+  (:func:`analysis.segments.route_edge_accuracy`);
+* ``segments.csv`` — per (route, ⌊s / L⌋) piece of ``segment_m`` metres
+  (:func:`analysis.segments.segment_accuracy`);
+* ``edgedata.xml`` — ``edges.csv`` in SUMO's meandata format, for
+  ``sumo-gui -n NET --edgedata-files FILE`` (:mod:`analysis.edgedata`);
+* ``network_<quantity>_<metric>.png`` — the network coloured by the metric,
+  one panel per estimator on one colour scale (:mod:`analysis.network_plot`),
+  and ``network_<quantity>_<metric>_<estimator>.png`` for each estimator
+  asked for by name;
+* ``elevation_<route>.png`` — true altitude and slope against what the slope
+  estimators imply (:mod:`analysis.elevation`);
+* ``along_<route>.png`` — designed slope, the error binned by station
+  (bins of ``bin_m``, default the route length / :data:`PROFILE_BINS`; median
+  and 10–90 % band over samples) and curvature.
 
-and samples on an edge that is not part of their route's table (SUMO
-junction-internal lanes) are left out of the map.  Per (route, edge) the map
-gives n samples, n trucks and the RMSE and bias of every estimator
-(:func:`analysis.samples.accuracy_table`) beside the edge's designed
-geometry (mean |grade|, min radius).  Along the route the error is binned
-by station (bins of ``bin_m``, default the route length / 200) into its median and its 10 % and 90 %
-quantiles.
+Metrics (``metric``): ``rmse``, ``bias``, ``p95`` (95th percentile of |e|),
+``n_samples``, ``n_trucks`` (:mod:`analysis.segments`); errors in degrees
+(slope) or % of the true mass (mass).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -26,19 +36,26 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-from matplotlib.colors import Normalize  # noqa: E402
 
-from analysis.samples import ERROR_UNITS, accuracy_table, error_column, metric_column, read_scored  # noqa: E402
-from sumo_net.files import write_atomically  # noqa: E402
+from analysis.edgedata import write_edgedata  # noqa: E402
+from analysis.elevation import MAX_BANDS, plot_elevation, segment_slope_bands  # noqa: E402
+from analysis.network_plot import NetworkShapes, plot_network  # noqa: E402
+from analysis.runs import chunk_paths, read_json  # noqa: E402
+from analysis.samples import ERROR_UNITS, error_column, metric_column, read_scored  # noqa: E402
+from analysis.segments import (SEGMENT_M, network_edge_accuracy, route_edge_accuracy,  # noqa: E402
+                               segment_accuracy, station_m)
+from sumo_net.files import write_atomically, write_csv_atomic  # noqa: E402
 from sumo_net.scenario import Scenario  # noqa: E402
 
-#: Designed-geometry columns of the scenario's edges table carried into the map.
-EDGE_GEOMETRY = ("road", "s_start_m", "s_end_m", "length_m", "mean_abs_grade_pct", "max_abs_grade_pct",
-                 "min_radius_m", "curve_share")
-#: Plans wider than this (x span / y span) are drawn one per row, else side by side.
-WIDE_PLAN_ASPECT = 3.5
-#: Default number of station bins per route of the along-route panel.
+#: ``metric`` → (kind for :func:`analysis.network_plot.colour_scale`, words for labels).
+METRICS = {
+    "rmse": ("error", "RMSE"),
+    "bias": ("signed", "bias (estimate − truth)"),
+    "p95": ("error", "95th percentile of |error|"),
+    "n_samples": ("count", "scored samples"),
+    "n_trucks": ("count", "trucks scored"),
+}
+#: Default number of station bins per route of the along-route figure.
 PROFILE_BINS = 200
 #: The error axis spans this percentile of the bands' |edges| (times the headroom), so one diverging
 #: estimator does not flatten the others; the label says when it clips.
@@ -46,6 +63,29 @@ ERROR_AXIS_PERCENTILE = 95.0
 ERROR_AXIS_HEADROOM = 1.3
 #: Quantiles of the binned error along the route: lower band, centre line, upper band.
 PROFILE_QUANTILES = (0.1, 0.5, 0.9)
+
+
+@dataclass(frozen=True)
+class MapResult:
+    """What :func:`run_map` computed and wrote.
+
+    Attributes
+    ----------
+    edges, route_edges, segments : DataFrame
+        The tables of ``edges.csv``, ``route_edges.csv``, ``segments.csv``.
+    files : list of Path
+        Every written file: the CSVs, ``edgedata.xml``, then the PNGs.
+    """
+
+    edges: pd.DataFrame
+    route_edges: pd.DataFrame
+    segments: pd.DataFrame
+    files: list[Path]
+
+    @property
+    def pngs(self) -> list[Path]:
+        """The written PNGs, in the order written."""
+        return [p for p in self.files if p.suffix == ".png"]
 
 
 def select_routes(available: list[str], requested: list[str] | None, source: str | Path) -> list[str]:
@@ -63,55 +103,6 @@ def select_routes(available: list[str], requested: list[str] | None, source: str
         raise ValueError(f"{source}: unknown route(s) {', '.join(map(repr, unknown))}; "
                          f"the scenario has: {', '.join(available)}")
     return [r for r in available if r in requested]
-
-
-def station_m(steps: pd.DataFrame, truth: pd.DataFrame) -> np.ndarray:
-    """Station s of every sample along its route (formula in the module docstring); NaN off the route's edges.
-
-    Parameters
-    ----------
-    steps : DataFrame
-        Samples with ``route``, ``edge`` and ``lane_pos_m``.
-    truth : DataFrame
-        The scenario's truth table (``route``, ``edge_id``, ``edge_pos_m``, ``s_m``).
-    """
-    s = np.full(len(steps), np.nan)
-    lane_pos = steps["lane_pos_m"].to_numpy(dtype=float)
-    tables = {key: group for key, group in truth.groupby(["route", "edge_id"], sort=False)}
-    keys = pd.DataFrame({"route": steps["route"].astype(str).to_numpy(), "edge": steps["edge"].astype(str).to_numpy()})
-    for key, rows in keys.groupby(["route", "edge"], sort=False).indices.items():
-        if key in tables:
-            table = tables[key]
-            s[rows] = np.interp(lane_pos[rows], table["edge_pos_m"].to_numpy(), table["s_m"].to_numpy())
-    return s
-
-
-def edge_accuracy(steps: pd.DataFrame, edges: pd.DataFrame, variants: dict[str, list[str]]) -> pd.DataFrame:
-    """The per-edge accuracy table of the routes in ``edges``.
-
-    Parameters
-    ----------
-    steps : DataFrame
-        Scored samples with ``route``, ``edge``, ``truck_id`` and error
-        columns (:func:`analysis.samples.add_errors`).
-    edges : DataFrame
-        The scenario's edges table (one row per route and edge, in driving order).
-    variants : dict
-        {variant: [quantity, ...]}.
-
-    Returns
-    -------
-    DataFrame
-        One row per (route, edge) of ``edges``, in its order: route,
-        edge_id, :data:`EDGE_GEOMETRY`, n_samples, n_trucks (0 where no
-        truck was scored) and the metric columns of
-        :func:`analysis.samples.accuracy_table` (NaN without samples).
-    """
-    on_route = steps.assign(edge_id=steps["edge"].astype(str), route=steps["route"].astype(str))
-    metrics = accuracy_table(on_route, ["route", "edge_id"], variants)
-    table = edges[["route", "edge_id", *EDGE_GEOMETRY]].merge(metrics, on=["route", "edge_id"], how="left")
-    table[["n_samples", "n_trucks"]] = table[["n_samples", "n_trucks"]].fillna(0).astype(np.int64)
-    return table
 
 
 def distance_profile(s_m: np.ndarray, error: np.ndarray, bin_m: float) -> pd.DataFrame:
@@ -134,100 +125,112 @@ def distance_profile(s_m: np.ndarray, error: np.ndarray, bin_m: float) -> pd.Dat
     return pd.concat([profile, quantiles], axis=1).reset_index(drop=True)
 
 
-def _plot_variants(variants: dict[str, list[str]], quantity: str, source: Path) -> list[str]:
-    chosen = [v for v, qs in variants.items() if quantity in qs]
-    if not chosen:
-        raise ValueError(f"{source}: none of the estimators {', '.join(variants)} estimates {quantity}")
-    return chosen
 
+def plot_along(route: str, truth: pd.DataFrame, edge_starts_m: np.ndarray, profiles: dict[str, pd.DataFrame],
+               quantity: str, path: Path) -> Path:
+    """Draw one route's error along the route to ``path`` (PNG).
 
-def plot_route(
-    route: str,
-    truth: pd.DataFrame,
-    table: pd.DataFrame,
-    profiles: dict[str, pd.DataFrame],
-    quantity: str,
-    norm: Normalize,
-    path: Path,
-) -> Path:
-    """Draw one route's accuracy map to ``path`` (PNG).
-
-    Top: the plan (x_m, y_m of the designed route) once per estimator, side
-    by side (one per row for plans wider than :data:`WIDE_PLAN_ASPECT`),
-    each edge coloured by that estimator's RMSE on it (colour scale ``norm``,
-    shared by every panel and route; grey = no scored samples).  Below,
-    against station: the designed slope, each estimator's binned error (median
-    line, 10–90 % band; the axis clipped at :data:`ERROR_AXIS_PERCENTILE`
-    when a few bins reach far beyond it) and the designed curvature.
+    Three panels against station: the designed slope, each estimator's
+    binned error (median line, 10–90 % band for up to
+    :data:`analysis.elevation.MAX_BANDS` estimators; the axis clipped at
+    :data:`ERROR_AXIS_PERCENTILE` when a few bins reach far beyond it) and
+    the designed curvature; thin vertical lines mark edge boundaries.
 
     Parameters
     ----------
     route : str
     truth : DataFrame
         The route's rows of the truth table.
-    table : DataFrame
-        The route's rows of :func:`edge_accuracy`.
+    edge_starts_m : ndarray
+        Station of the start of each of the route's edges.
     profiles : dict
         {variant: :func:`distance_profile`} of the estimators to draw.
     quantity : {"slope", "mass"}
-    norm : Normalize
-        Colour scale of the RMSE.
     path : Path
     """
     unit = ERROR_UNITS[quantity][0]
-    names = list(profiles)
-    x_km, y_km = truth["x_m"].to_numpy() / 1000.0, truth["y_m"].to_numpy() / 1000.0
-    aspect = np.ptp(x_km) / max(np.ptp(y_km), 1e-3)
-    stacked = aspect > WIDE_PLAN_ASPECT
-    width = max(12.0, 3.6 * len(names)) if not stacked else 12.0
-    plan_height = 4.0 if not stacked else min(3.5, 1.1 + width / aspect) * len(names)
-    fig = plt.figure(figsize=(width, plan_height + 7.5), layout="constrained")
-    plan_fig, along_fig = fig.subfigures(2, 1, height_ratios=[plan_height, 7.5])
-    plans = plan_fig.subplots(len(names), 1, squeeze=False)[:, 0] if stacked else \
-        plan_fig.subplots(1, len(names), squeeze=False)[0]
-    cmap = plt.get_cmap("viridis").with_extremes(bad="lightgrey")
-    for ax, name in zip(plans, names):
-        rmse = table.set_index("edge_id")[metric_column(name, quantity, "rmse")]
-        for edge_id, samples in truth.groupby("edge_id", sort=False):
-            points = samples[["x_m", "y_m"]].to_numpy() / 1000.0
-            colours = np.ma.masked_invalid([rmse.get(edge_id, np.nan)] * (len(points) - 1))
-            ax.add_collection(LineCollection(np.stack([points[:-1], points[1:]], axis=1), cmap=cmap, norm=norm,
-                                             array=colours, linewidths=4))
-        ax.plot(x_km[0], y_km[0], "r^", ms=9, label="start")
-        ax.autoscale()
-        ax.set(aspect="equal", xlabel="x [km]", ylabel="y [km]", title=f"{name}: {quantity} RMSE per edge")
-        ax.grid(alpha=0.3)
-    plans[0].legend(loc="best", fontsize=8)
-    plan_fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=list(plans), shrink=0.9,
-                      label=f"{quantity} RMSE [{unit}]\n(grey: no scored samples)")
-    slope, error, curvature = along_fig.subplots(3, 1, sharex=True, height_ratios=[0.8, 1.2, 0.6])
+    fig, (slope, error, curvature) = plt.subplots(3, 1, figsize=(13, 8.5), sharex=True, layout="constrained",
+                                                  height_ratios=[0.8, 1.4, 0.6])
     s_km = truth["s_m"].to_numpy() / 1000.0
     slope.plot(s_km, truth["slope_deg"], "k-", lw=1.2)
-    slope.set(ylabel="designed slope [deg]", title=f"{route}: along the route (x = station from the route start)")
+    slope.set(ylabel="designed slope [deg]",
+              title=f"{route}: {quantity} error along the route (station s from the route start); "
+                    "thin vertical lines: edge boundaries")
+    with_bands = len(profiles) <= MAX_BANDS
     for k, (name, profile) in enumerate(profiles.items()):
-        colour = f"C{k}"
+        colour, style = f"C{k % 10}", "-" if k < 10 else "--"
         s_bins = profile["s_mid_m"] / 1000.0
-        error.fill_between(s_bins, profile["q10"], profile["q90"], color=colour, alpha=0.15, lw=0)
-        error.plot(s_bins, profile["q50"], "-", color=colour, lw=1.5, label=f"{name} (median, 10–90 % band)")
+        if with_bands:
+            error.fill_between(s_bins, profile["q10"], profile["q90"], color=colour, alpha=0.15, lw=0)
+        error.plot(s_bins, profile["q50"], style, color=colour, lw=1.2, label=name)
     error.axhline(0.0, color="k", lw=0.6)
-    edges = np.abs(np.concatenate([p[["q10", "q90"]].to_numpy().ravel() for p in profiles.values()]))
+    drawn = ["q10", "q90"] if with_bands else ["q50"]
+    edges = np.abs(np.concatenate([p[drawn].to_numpy().ravel() for p in profiles.values()]))
     limit = ERROR_AXIS_HEADROOM * np.percentile(edges, ERROR_AXIS_PERCENTILE) if edges.size else 0.0
     clipped = limit > 0 and edges.max() > limit
     if clipped:
         error.set_ylim(-limit, limit)
-    error.set(ylabel=f"{quantity} error [{unit}]" + ("\n(axis clipped)" if clipped else ""))
-    error.legend(loc="upper right", fontsize=8, ncols=min(3, max(1, len(names))), framealpha=0.9)
+    band = "median and 10–90 % band" if with_bands else "median"
+    error.set(ylabel=f"{quantity} error [{unit}]\n({band} per bin" + (", axis clipped)" if clipped else ")"))
+    error.legend(loc="upper right", fontsize=8, ncols=min(4, max(1, len(profiles))), framealpha=0.9)
     curvature.plot(s_km, truth["curvature_1pm"] * 1000.0, "-", color="tab:brown", lw=1.0)
     curvature.set(xlabel="station s [km]", ylabel="curvature [1/km]\n(+ left)")
     for ax in (slope, error, curvature):
         ax.grid(alpha=0.3)
-        for start in table["s_start_m"].to_numpy()[1:] / 1000.0:
+        for start in edge_starts_m[1:] / 1000.0:
             ax.axvline(start, color="grey", lw=0.4, alpha=0.5)
-    fig.suptitle(f"Accuracy map of route {route!r} ({quantity}); thin vertical lines: edge boundaries")
     try:
-        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
     finally:
         plt.close(fig)
+
+
+def check_metric(metric: str) -> None:
+    """Raise ValueError naming ``metric`` and listing :data:`METRICS` unless it is one of them."""
+    if metric not in METRICS:
+        raise ValueError(f"metric = {metric!r}: expected one of {', '.join(METRICS)}")
+
+
+def estimators_of(variants: dict[str, list[str]], quantity: str, source: Path) -> list[str]:
+    """The selected variants that estimate ``quantity`` (the tables hold every selected variant).
+
+    Raises
+    ------
+    ValueError
+        ``quantity`` is unknown, or none of the selected estimators estimates it.
+    """
+    if quantity not in ERROR_UNITS:
+        raise ValueError(f"quantity = {quantity!r}: expected one of {', '.join(ERROR_UNITS)}")
+    chosen = [v for v, qs in variants.items() if quantity in qs]
+    if not chosen:
+        raise ValueError(f"{source}: none of the estimators {', '.join(variants)} estimates {quantity}")
+    return chosen
+
+
+def _metric_series(table: pd.DataFrame, variant: str, quantity: str, metric: str) -> pd.Series:
+    column = metric if metric in ("n_samples", "n_trucks") else metric_column(variant, quantity, metric)
+    values = table[column].astype(float).where(table["n_samples"] > 0)
+    return pd.Series(values.to_numpy(), index=table["edge_id"].to_numpy())
+
+
+def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, names: list[str], by_name: bool,
+                  quantity: str, metric: str, run_id: str, out: Path) -> list[Path]:
+    kind, words = METRICS[metric]
+    unit = ERROR_UNITS[quantity][0]
+    label = f"{quantity} {words} [{unit}]" if kind != "count" else f"{words} per edge"
+    shapes = NetworkShapes.read(scenario.net_file)
+    ends = {route: (rows["edge_id"].iloc[0], rows["edge_id"].iloc[-1]) for route, rows in edges.groupby("route", sort=False)}
+    stem = f"network_{quantity}_{metric}"
+    title = f"run {run_id}: {label} per network edge, over every truck that drove it"
+    if kind == "count":  # the same for every estimator: one panel
+        panels = {f"{quantity} estimators ({len(names)})": _metric_series(table, names[0], quantity, metric)}
+    else:
+        panels = {name: _metric_series(table, name, quantity, metric) for name in names}
+    written = [plot_network(shapes, panels, kind, label, ends, title, out / f"{stem}.png")]
+    if by_name and kind != "count":
+        written += [plot_network(shapes, {name: panels[name]}, kind, label, ends, title, out / f"{stem}_{name}.png")
+                    for name in names]
+    return written
 
 
 def run_map(
@@ -237,64 +240,94 @@ def run_map(
     out_dir: str | Path | None = None,
     quantity: str = "slope",
     bin_m: float | None = None,
-) -> tuple[pd.DataFrame, list[Path]]:
-    """What ``massgrade map`` does: the per-edge table as CSV and one PNG per route.
+    metric: str = "rmse",
+    segment_m: float = SEGMENT_M,
+) -> MapResult:
+    """What ``massgrade map`` does: the tables, the edgeData file and the PNGs (module docstring).
 
     Parameters
     ----------
     run_dir : path
     routes, estimators : list of str, optional
         Default: every route of the scenario, every estimator of the run.
+        The tables hold every selected estimator; the network and
+        along-route PNGs those that estimate ``quantity``, the elevation
+        profiles those that estimate slope.  Estimators named here also get
+        a network PNG each.
     out_dir : path, optional
-        Default ``<run_dir>/maps``; gets ``edge_accuracy.csv`` and
-        ``map_<route>.png``.
+        Default ``<run_dir>/maps``.
     quantity : {"slope", "mass"}
-        What the PNGs show (the table holds both).
+        What the PNGs show (the tables and edgeData hold both).
     bin_m : float, optional
-        Station bin of the along-route panel, m (default: route length / :data:`PROFILE_BINS`).
-
-    Returns
-    -------
-    (DataFrame, list of Path)
-        The table (:func:`edge_accuracy`) and the written files, CSV first.
+        Station bin of the along-route figure, m (default: route length / :data:`PROFILE_BINS`).
+    metric : str
+        What colours the network (:data:`METRICS`).
+    segment_m : float
+        Segment length of ``segments.csv`` and the elevation profiles, m.
 
     Raises
     ------
+    FileNotFoundError
+        Not a run directory (names the missing file).
     ValueError
-        Unknown route, estimator or quantity, or none of the estimators estimates ``quantity``.
+        Unknown route, estimator, quantity or metric (the message lists what
+        there is), no selected estimator of ``quantity``, or a run without
+        recorded or scored samples.
     """
     run_dir = Path(run_dir)
-    if quantity not in ERROR_UNITS:
-        raise ValueError(f"quantity = {quantity!r}: expected one of {', '.join(ERROR_UNITS)}")
+    check_metric(metric)
+    if not chunk_paths(run_dir):
+        raise ValueError(f"{run_dir / 'manifest.json'}: no recorded step chunks (status "
+                         f"{read_json(run_dir, 'manifest.json').get('status')!r}); nothing to map")
     scored = read_scored(run_dir, ["edge", "lane_pos_m"], estimators)
+    plotted = estimators_of(scored.variants, quantity, run_dir)
+    if scored.steps.empty:
+        raise ValueError(f"{run_dir}: no scored samples (no recorded step after the warm-up); nothing to map")
     scenario = Scenario.from_dir(run_dir / "scenario")
     chosen_routes = select_routes(list(scenario.routes), routes, scenario.edges_csv)
-    plotted = _plot_variants(scored.variants, quantity, run_dir)
     truth = pd.read_csv(scenario.truth_csv)
-    edges = pd.read_csv(scenario.edges_csv)
-    steps = scored.steps[scored.steps["route"].isin(chosen_routes)]
-    table = edge_accuracy(steps, edges[edges["route"].isin(chosen_routes)], scored.variants)
+    all_edges = pd.read_csv(scenario.edges_csv)
+    edges = all_edges[all_edges["route"].isin(chosen_routes)]
+    steps = scored.steps[scored.steps["route"].isin(chosen_routes)].reset_index(drop=True)
+    s = station_m(steps, truth)
+    result_tables = {
+        "edges.csv": network_edge_accuracy(steps, edges, scored.variants),
+        "route_edges.csv": route_edge_accuracy(steps, edges, scored.variants),
+        "segments.csv": segment_accuracy(steps, s, scored.variants, segment_m),
+    }
     out = Path(out_dir) if out_dir is not None else run_dir / "maps"
     out.mkdir(parents=True, exist_ok=True)
-    written = [out / "edge_accuracy.csv"]
-    write_atomically(written[0], lambda tmp: table.to_csv(tmp, index=False))
-    rmse = table[[metric_column(v, quantity, "rmse") for v in plotted]].to_numpy()
-    top = np.nanmax(rmse) if np.isfinite(rmse).any() else 1.0
-    norm = Normalize(vmin=0.0, vmax=top)
-    s = station_m(steps, truth)
+    written = [write_csv_atomic(table, out / name) for name, table in result_tables.items()]
+    manifest = read_json(run_dir, "manifest.json")
+    run_id = read_json(run_dir, "experiment.json").get("run_id", run_dir.name)
+    written.append(write_edgedata(result_tables["edges.csv"], out / "edgedata.xml", 0.0, float(manifest["last_t_s"]),
+                                  run_id, float(manifest["step_s"]) * int(manifest["record_every"])))
+    written += _network_pngs(scenario, edges, result_tables["edges.csv"], plotted, estimators is not None, quantity,
+                             metric, run_id, out)
+    slope_estimators = [v for v, qs in scored.variants.items() if "slope" in qs]
     for route in chosen_routes:
         on_route = (steps["route"] == route).to_numpy()
         route_truth = truth[truth["route"] == route]
+        if slope_estimators:
+            bands = {v: segment_slope_bands(steps[on_route], s[on_route], f"{v}.slope_rad", segment_m)
+                     for v in slope_estimators}
+            written.append(plot_elevation(route, route_truth, bands, segment_m, out / f"elevation_{route}.png"))
         width = bin_m if bin_m is not None else np.ptp(route_truth["s_m"].to_numpy()) / PROFILE_BINS
         profiles = {v: distance_profile(s[on_route], steps[error_column(v, quantity)].to_numpy()[on_route], width)
                     for v in plotted}
-        written.append(plot_route(route, route_truth, table[table["route"] == route], profiles,
-                                  quantity, norm, out / f"map_{route}.png"))
-    return table, written
+        written.append(plot_along(route, route_truth, edges.loc[edges["route"] == route, "s_start_m"].to_numpy(),
+                                  profiles, quantity, out / f"along_{route}.png"))
+    return MapResult(result_tables["edges.csv"], result_tables["route_edges.csv"], result_tables["segments.csv"], written)
+
+
+def write_maps(run_dir: str | Path, out_dir: str | Path | None = None, estimators: list[str] | None = None,
+               metric: str = "rmse", quantity: str = "slope") -> list[Path]:
+    """The maps of a run for a report: :func:`run_map` with the defaults; returns the PNGs it wrote."""
+    return run_map(run_dir, estimators=estimators, out_dir=out_dir, quantity=quantity, metric=metric).pngs
 
 
 def format_edge_table(table: pd.DataFrame) -> str:
-    """The per-edge table as text: geometry, counts and every RMSE column (biases are in the CSV)."""
-    shown = ["route", "edge_id", "s_start_m", "s_end_m", "n_samples", "n_trucks", "mean_abs_grade_pct",
-             "min_radius_m"] + [c for c in table.columns if "_rmse_" in c]
+    """The per-network-edge table as text: counts, grade, radius and every RMSE column (the rest is in the CSV)."""
+    shown = ["edge_id", "routes", "n_samples", "n_trucks", "mean_abs_grade_pct", "min_radius_m"] + \
+        [c for c in table.columns if "_rmse_" in c]
     return table[shown].to_string(index=False, float_format=lambda x: f"{x:.2f}", na_rep="—")

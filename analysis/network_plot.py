@@ -1,0 +1,169 @@
+"""The SUMO network in plan, every edge coloured by a per-edge metric: one panel per estimator.
+
+Edges are drawn from their sumolib shapes (``sumolib.net.readNet(net).getEdges()``,
+``edge.getShape()``, the network's x/y in m), so the picture is the network
+SUMO drove, also for edges no route uses.  Edges without a value (no scored
+sample) are light grey.  All panels of a figure share one colour scale, so
+estimators compare by colour:
+
+* error metrics that are ≥ 0 (RMSE, p95 of |e|): a sequential map from 0 to
+  the largest value, or a logarithmic one from the smallest to the largest
+  value when they span more than :data:`LOG_SCALE_RATIO` (one poor estimator
+  would otherwise flatten the rest);
+* bias: a diverging map centred at 0, symmetric to ± the largest |bias|;
+* counts: a sequential map from 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import sumolib  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+from matplotlib.colors import LogNorm, Normalize  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
+
+from sumo_net.files import write_atomically  # noqa: E402
+
+#: A sequential error scale turns logarithmic when its largest value exceeds the smallest this many times.
+LOG_SCALE_RATIO = 10.0
+#: Colour maps per kind of metric.
+SEQUENTIAL_CMAP, DIVERGING_CMAP, COUNT_CMAP = "viridis", "RdBu_r", "cividis"
+NO_DATA_COLOUR = "#d3d3d3"
+#: Plans wider than this (x span / y span) get two panels per row, else three.
+WIDE_ASPECT = 3.0
+
+
+@dataclass(frozen=True)
+class NetworkShapes:
+    """Every (non-internal) edge of a SUMO network as a polyline, m, and the network's extent."""
+
+    shapes: dict[str, np.ndarray]
+
+    @classmethod
+    def read(cls, net_file: str | Path) -> "NetworkShapes":
+        """Read the shapes with sumolib."""
+        net = sumolib.net.readNet(str(net_file))
+        return cls({edge.getID(): np.asarray(edge.getShape(), dtype=float)[:, :2] for edge in net.getEdges()})
+
+    @property
+    def aspect(self) -> float:
+        """x span / y span of the network."""
+        points = np.concatenate(list(self.shapes.values()))
+        return float(np.ptp(points[:, 0]) / max(np.ptp(points[:, 1]), 1.0))
+
+    def start(self, edge_id: str) -> np.ndarray:
+        """First point of an edge."""
+        return self.shapes[edge_id][0]
+
+    def end(self, edge_id: str) -> np.ndarray:
+        """Last point of an edge."""
+        return self.shapes[edge_id][-1]
+
+
+def colour_scale(values: np.ndarray, kind: str) -> tuple[Normalize, str, str]:
+    """The shared colour scale of a figure (module docstring).
+
+    Parameters
+    ----------
+    values : ndarray
+        Every value drawn in the figure (NaN ignored).
+    kind : {"error", "signed", "count"}
+        ≥ 0 error metric, bias, or count.
+
+    Returns
+    -------
+    (Normalize, str, str)
+        The norm, the colour map name and a note for the colour bar label
+        ("" or "log scale").
+    """
+    finite = np.abs(values[np.isfinite(values)])
+    top = float(finite.max()) if finite.size and finite.max() > 0 else 1.0
+    if kind == "signed":
+        return Normalize(-top, top), DIVERGING_CMAP, ""
+    if kind == "count":
+        return Normalize(0.0, top), COUNT_CMAP, ""
+    positive = finite[finite > 0]
+    if positive.size and top / positive.min() > LOG_SCALE_RATIO:
+        return LogNorm(float(positive.min()), top), SEQUENTIAL_CMAP, "log scale"
+    return Normalize(0.0, top), SEQUENTIAL_CMAP, ""
+
+
+def plot_network(
+    shapes: NetworkShapes,
+    panels: dict[str, pd.Series],
+    kind: str,
+    label: str,
+    route_ends: dict[str, tuple[str, str]],
+    title: str,
+    path: Path,
+) -> Path:
+    """Draw the network once per panel, edges coloured by the panel's values, to ``path`` (PNG).
+
+    Parameters
+    ----------
+    shapes : NetworkShapes
+    panels : dict
+        {panel title: Series edge_id → value}; edges missing or NaN are grey.
+    kind : {"error", "signed", "count"}
+        Kind of metric (:func:`colour_scale`).
+    label : str
+        Colour bar label: metric name and unit.
+    route_ends : dict
+        {route: (first edge, last edge)}: a marker at each route's start,
+        its name at its end.
+    title : str
+        Figure title.
+    path : Path
+    """
+    values = np.concatenate([series.to_numpy(dtype=float) for series in panels.values()])
+    norm, cmap_name, note = colour_scale(values, kind)
+    cmap = plt.get_cmap(cmap_name)
+    ncols = min(len(panels), 2 if shapes.aspect > WIDE_ASPECT else 3)
+    nrows = -(-len(panels) // ncols)
+    panel_width = 8.0 if ncols > 1 else 12.0
+    panel_height = min(6.0, 0.8 + (panel_width - 1.0) / shapes.aspect)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(panel_width * ncols + 1.5, panel_height * nrows + 1.2),
+                             squeeze=False, layout="constrained")
+    ids = list(shapes.shapes)
+    lines = [shapes.shapes[i] / 1000.0 for i in ids]
+    for ax, (name, series) in zip(axes.ravel(), panels.items()):
+        edge_values = series.reindex(ids).to_numpy(dtype=float)
+        known = np.isfinite(edge_values)
+        ax.add_collection(LineCollection([p for p, k in zip(lines, known) if not k], colors=NO_DATA_COLOUR,
+                                         linewidths=2.0, zorder=1))
+        ax.add_collection(LineCollection([p for p, k in zip(lines, known) if k], array=edge_values[known],
+                                         cmap=cmap, norm=norm, linewidths=3.0, zorder=2))
+        for route, (first, last) in route_ends.items():
+            start, end = shapes.start(first) / 1000.0, shapes.end(last) / 1000.0
+            ax.plot(*start, "k^", ms=7, zorder=3)
+            ax.plot(*end, "ks", ms=5, zorder=3)
+            ax.annotate(route, end, xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=4)
+        ax.autoscale()
+        ax.margins(0.04)
+        ax.set(aspect="equal", xlabel="x [km]", ylabel="y [km]", title=name)
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    legend = [Line2D([], [], color=NO_DATA_COLOUR, lw=2.0, label="no scored samples"),
+              Line2D([], [], color="k", marker="^", ls="", label="route start"),
+              Line2D([], [], color="k", marker="s", ls="", ms=5, label="route end (labelled)")]
+    axes[0, 0].legend(handles=legend, loc="best", fontsize=7, framealpha=0.9)
+    bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=axes.ravel().tolist(), shrink=0.8,
+                       label=label + (f" ({note})" if note else ""))
+    plain = FuncFormatter(lambda value, _pos: f"{value:g}")
+    bar.ax.yaxis.set_major_formatter(plain)
+    bar.ax.yaxis.set_minor_formatter(plain if isinstance(norm, LogNorm) else NullFormatter())
+    fig.suptitle(title)
+    try:
+        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
+    finally:
+        plt.close(fig)
