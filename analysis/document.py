@@ -10,6 +10,7 @@ given, so relative paths keep working when the directory is copied.
 from __future__ import annotations
 
 import html
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,6 +36,13 @@ def format_p(p: float) -> str:
     return "< 1e-6" if p < 1e-6 else f"{p:.3g}"
 
 
+def _inline_html(text: str) -> str:
+    """Markdown inline ``**bold**`` and ```code``` as HTML, everything else escaped."""
+    escaped = html.escape(text)
+    escaped = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", escaped)
+    return re.sub(r"`(.+?)`", r"<code>\1</code>", escaped)
+
+
 @dataclass
 class Document:
     """An ordered list of blocks; :meth:`markdown` and :meth:`html` render it.
@@ -58,9 +66,16 @@ class Document:
         self.blocks.append(("p", text))
         return self
 
-    def table(self, frame: pd.DataFrame) -> "Document":
-        """Add a table: the columns of ``frame`` as header, its cells as text (index not shown)."""
-        self.blocks.append(("table", frame.astype(str)))
+    def table(self, frame: pd.DataFrame, align: str | None = None) -> "Document":
+        """Add a table: the columns of ``frame`` as header, its cells as text (index not shown).
+
+        ``align`` has one letter per column, ``l`` or ``r`` (default: the first
+        column left, the others right, as for a column of names and columns of numbers).
+        """
+        align = align or "l" + "r" * (frame.shape[1] - 1)
+        if len(align) != frame.shape[1] or set(align) - {"l", "r"}:
+            raise ValueError(f"align = {align!r}: need one of l/r per column ({frame.shape[1]})")
+        self.blocks.append(("table", (frame.astype(str), align)))
         return self
 
     def image(self, path: str, caption: str) -> "Document":
@@ -77,10 +92,10 @@ class Document:
             elif kind == "p":
                 lines += [str(content), ""]
             elif kind == "table":
-                frame = content
+                frame, align = content
                 escape = lambda cell: str(cell).replace("|", "\\|")  # noqa: E731
                 lines.append("| " + " | ".join(escape(c) for c in frame.columns) + " |")
-                lines.append("|" + "|".join("---" if k == 0 else "---:" for k in range(frame.shape[1])) + "|")
+                lines.append("|" + "|".join("---" if a == "l" else "---:" for a in align) + "|")
                 lines += ["| " + " | ".join(escape(c) for c in row) + " |" for row in frame.itertuples(index=False)]
                 lines.append("")
             else:
@@ -89,23 +104,28 @@ class Document:
         return "\n".join(lines)
 
     def html(self) -> str:
-        """The document as one self-contained HTML page (tables by ``DataFrame.to_html``, ``<img>`` figures)."""
+        """The document as one HTML page (inline CSS, tables aligned as given, ``<img>`` figures)."""
         body = [f"<h1>{html.escape(self.title)}</h1>"]
         for kind, content in self.blocks:
             if kind.startswith("h"):
                 body.append(f"<{kind}>{html.escape(str(content))}</{kind}>")
             elif kind == "p":
-                body.append(f"<p>{html.escape(str(content)).replace('`', '')}</p>")
+                body.append(f"<p>{_inline_html(str(content))}</p>")
             elif kind == "table":
-                body.append(content.to_html(index=False, border=0, classes="table"))
+                frame, align = content
+                sides = ["left" if a == "l" else "right" for a in align]
+                row = lambda tag, cells: "<tr>" + "".join(  # noqa: E731
+                    f'<{tag} style="text-align:{side}">{_inline_html(str(c))}</{tag}>'
+                    for c, side in zip(cells, sides)) + "</tr>"
+                body.append("<table>\n<thead>" + row("th", frame.columns) + "</thead>\n<tbody>\n"
+                            + "\n".join(row("td", r) for r in frame.itertuples(index=False)) + "\n</tbody></table>")
             else:
                 path, caption = content
                 body.append(f'<figure><img src="{html.escape(path)}" alt="{html.escape(caption)}">'
                             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
         style = ("body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}"
                  "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
-                 "th,td{padding:2px 8px;border-bottom:1px solid #ccc;text-align:right}"
-                 "th:first-child,td:first-child{text-align:left}img{max-width:100%}")
+                 "th,td{padding:2px 8px;border-bottom:1px solid #ccc}img{max-width:100%}")
         return ("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\">"
                 f"<title>{html.escape(self.title)}</title><style>{style}</style></head>\n<body>\n"
                 + "\n".join(body) + "\n</body></html>\n")
