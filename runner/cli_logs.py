@@ -1,60 +1,67 @@
-"""``massgrade replay`` and ``massgrade estimate``: estimators on recorded frames and on users' logs."""
+"""``massgrade replay`` and ``massgrade estimate``: estimators on a run's recorded frames and on a vehicle's log."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from runner.experiment import load_experiment
+
+def _variants(path: str | None):
+    """The ``--estimators`` file's variants, or None when not given."""
+    from runner.estimators_file import read_estimators
+
+    return None if path is None else read_estimators(path)
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    import numpy as np
+    import pandas as pd
 
-    from runner.logs import replay_run
+    from analysis.runs import read_json
+    from analysis.summary import fleet_table, format_fleet_table
+    from runner.replay import replay_run
 
-    recorded, replayed = replay_run(Path(args.run_dir))
-    differing = [
-        c for c in recorded.columns
-        if not np.array_equal(recorded[c].to_numpy(), replayed[c].to_numpy(), equal_nan=True)
-    ]
-    print(f"replayed {len(recorded)} truck-steps, {len(recorded.columns)} estimate columns")
-    if differing:
-        print(f"massgrade: {len(differing)} column(s) differ from the recording: {', '.join(differing)}")
+    outcome = replay_run(Path(args.run_dir), _variants(args.estimators), args.out)
+    print(f"replayed {outcome.truck_steps} truck-steps in {outcome.wall_s:.1f} s "
+          f"({outcome.truck_steps_per_s:,.0f} truck-steps/s) -> {outcome.out_dir}")
+    summary = pd.read_parquet(outcome.out_dir / "summary.parquet")
+    tolerance = read_json(outcome.out_dir, "experiment.json")["scoring"]["converged_tolerance"]
+    print(format_fleet_table(fleet_table(summary), tolerance))
+    if outcome.checked:
+        print(f"{len(outcome.checked)} variant(s) as recorded: {', '.join(outcome.checked)}")
+    if outcome.differing:
+        print(f"massgrade: {len(outcome.differing)} column(s) differ from the recording: {', '.join(outcome.differing)}")
         return 1
-    print("every estimate is bit-identical to the recording")
+    if outcome.checked:
+        print("every estimate of these is bit-identical to the recording")
     return 0
 
 
 def _cmd_estimate(args: argparse.Namespace) -> int:
-    from runner.atomic import write_parquet
-    from runner.logs import check_log, estimate_log, read_table, sample_time, vehicle_rows
+    from runner.user_log import estimate_vehicle_log
 
-    import pyarrow as pa
-
-    log = check_log(read_table(args.log), args.log)
-    vehicles = vehicle_rows(read_table(args.vehicles), args.vehicles)
-    variants = load_experiment(args.experiment).estimators
-    dt = sample_time(log, args.log)
-    estimates = estimate_log(log, vehicles, variants, dt)
-    write_parquet(Path(args.out), pa.Table.from_pandas(estimates, preserve_index=False))
-    last = estimates.groupby("truck_id").tail(1).set_index("truck_id")
-    shown = [c for c in last.columns if c.endswith((".mass_kg", ".slope_rad"))]
-    print(f"{len(log)} samples of {log['truck_id'].nunique()} trucks at {dt:g} s; last estimates:")
-    print(last[shown].T.to_string(float_format=lambda x: f"{x:.4g}"))
-    print(f"wrote {args.out}")
+    result = estimate_vehicle_log(args.log, args.vehicle, _variants(args.estimators), Path(args.out),
+                                  warmup_s=args.warmup_s, max_gap_s=args.max_gap_s,
+                                  altitude_window_m=args.altitude_window_m)
+    print(result.report())
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``replay`` and ``estimate`` to the subcommands."""
-    replay = sub.add_parser("replay", help="re-run a run's estimators on its recorded sensor frames and compare")
+    replay = sub.add_parser("replay", help="re-run estimator variants on a run's recorded sensor frames, without SUMO")
     replay.add_argument("run_dir")
+    replay.add_argument("--estimators", help="TOML with [[estimators]] tables (default: the run's own variants)")
+    replay.add_argument("--out", help="output run directory (default: RUN_DIR/replay-<hash of the variants>)")
     replay.set_defaults(func=_cmd_replay)
 
-    estimate = sub.add_parser("estimate", help="run the estimators on your own sensor log")
+    estimate = sub.add_parser("estimate", help="run the estimators on one vehicle's recorded log")
     estimate.add_argument("log", help="log file (.csv or .parquet), columns as in the README 'Log format'")
-    estimate.add_argument("--vehicles", required=True, help="vehicle table (.csv or .parquet), one row per truck_id")
-    estimate.add_argument("--experiment", help="experiment TOML whose [[estimators]] to run (default: all)")
-    estimate.add_argument("--out", required=True, help="output parquet: t_s, truck_id, <variant>.<output>")
+    estimate.add_argument("--vehicle", required=True, help="vehicle file (TOML, SI units), keys as in the README")
+    estimate.add_argument("--estimators", help="TOML with [[estimators]] tables (default: every registered kind)")
+    estimate.add_argument("--out", required=True, help="output directory: estimates.parquet (and scores.csv)")
+    estimate.add_argument("--warmup-s", type=float, default=60.0, help="seconds left out of the scores (default 60)")
+    estimate.add_argument("--max-gap-s", type=float, default=None,
+                          help="longer sample gaps break the wheel-speed difference (default 5 x median interval)")
+    estimate.add_argument("--altitude-window-m", type=float, default=50.0,
+                          help="road distance over which altitude_m is differentiated (default 50 m)")
     estimate.set_defaults(func=_cmd_estimate)

@@ -1,4 +1,4 @@
-"""massgrade estimate on users' logs: validation with clear errors, and the same estimates as the run."""
+"""FrameStepper: a run's recorded frames stepped without SUMO give the run's estimates; tables are read by suffix."""
 
 from pathlib import Path
 
@@ -9,9 +9,8 @@ import pytest
 from analysis.runs import read_json, read_steps, read_trucks
 from estimators.bank import VariantSpec
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
-from runner.cli import EXIT_BAD_INPUT, main
 from runner.experiment import parse_experiment
-from runner.logs import LogError, check_log, estimate_log, sample_time, vehicle_rows
+from runner.logs import FrameStepper, LogError, read_table
 from runner.run import run_experiment
 
 
@@ -23,79 +22,53 @@ def run_dir(tmp_path_factory):
     return out
 
 
-def _log_of(run_dir) -> pd.DataFrame:
+def _stepper_inputs(run_dir):
     steps = read_steps(run_dir)
-    log = steps[["t_s", "truck_id", *(f"sensor.{n}" for n in SIGNALS + FLAGS)]]
-    log = log.rename(columns=lambda c: c.removeprefix("sensor."))
-    log["truck_id"] = log["truck_id"].astype(str)
-    return log
-
-
-def test_a_runs_frames_as_a_user_log_give_the_runs_estimates(run_dir):
-    log = check_log(_log_of(run_dir), "log")
-    trucks = read_trucks(run_dir)
-    vehicles = {r["truck_id"]: {f: r[f"vehicle.{f}"] for f in VEHICLE_FIELDS} for r in trucks.to_dict("records")}
+    trucks = read_trucks(run_dir)["truck_id"].astype(str).tolist()
+    code = steps["truck_id"].astype(str).map({t: k for k, t in enumerate(trucks)}).to_numpy()
+    signals = {name: steps[f"sensor.{name}"].to_numpy() for name in SIGNALS + FLAGS}
+    records = read_trucks(run_dir).to_dict("records")
+    vehicles = {k: {f: r[f"vehicle.{f}"] for f in VEHICLE_FIELDS} for k, r in enumerate(records)}
     variants = [VariantSpec(**v) for v in read_json(run_dir, "experiment.json")["estimators"]]
-    assert sample_time(log, "log") == pytest.approx(0.1)
-    estimates = estimate_log(log, vehicles, variants, 0.1)  # one slot per truck, not the run's slots
-    steps = read_steps(run_dir)
-    for column in ("mffrls.mass_kg", "imm_ckf.slope_rad", "imm_ckf.p_kinematic", "rls_mf.slope_rad"):
-        np.testing.assert_allclose(estimates[column].to_numpy(), steps[column].to_numpy(), rtol=1e-12, atol=1e-15)
+    return steps, code, signals, vehicles, variants
 
 
-def test_cli_estimate_writes_estimates_for_every_row(run_dir, tmp_path, capsys):
-    log_path, vehicles_path, out = tmp_path / "log.csv", tmp_path / "veh.csv", tmp_path / "est.parquet"
-    _log_of(run_dir).to_csv(log_path, index=False)
-    read_trucks(run_dir)[["truck_id", "truck_class", "mass_true_kg"]].to_csv(vehicles_path, index=False)
-    assert main(["estimate", str(log_path), "--vehicles", str(vehicles_path), "--out", str(out)]) == 0
-    estimates = pd.read_parquet(out)
-    assert len(estimates) == len(pd.read_csv(log_path))
-    assert {"t_s", "truck_id", "mffrls.mass_kg", "imm_ckf.slope_rad"} <= set(estimates.columns)
-    assert "last estimates" in capsys.readouterr().out
+def test_one_slot_per_truck_in_two_calls_gives_the_runs_estimates(run_dir):
+    steps, code, signals, vehicles, variants = _stepper_inputs(run_dir)
+    stepper = FrameStepper(variants, vehicles, capacity=len(vehicles))  # slot = truck code, not the run's slots
+    t = steps["t_s"].to_numpy()
+    half = int(np.flatnonzero(t >= 20.0)[0])  # a step boundary: the bank state must carry across the calls
+    parts = [stepper.step_rows(t[s], 0.1, code[s], code[s], {n: v[s] for n, v in signals.items()})
+             for s in (slice(0, half), slice(half, None))]
+    for column in ("mffrls.mass_kg", "imm_ckf.slope_rad", "imm_ckf.p_kinematic", "rls_mf.slope_rad", "ffrls.gated"):
+        replayed = np.concatenate([p[column] for p in parts])
+        np.testing.assert_allclose(replayed, steps[column].to_numpy(), rtol=1e-12, atol=1e-15)
+    assert set(stepper.columns) == {c for c in steps.columns if c.rpartition(".")[0] in {v.name for v in variants}}
 
 
-def test_missing_column_is_named(run_dir):
-    log = _log_of(run_dir).drop(columns=["wheel_speed_mps"])
-    with pytest.raises(LogError, match=r"mylog\.csv: missing column\(s\) \['wheel_speed_mps'\]"):
-        check_log(log, "mylog.csv")
+def test_a_slot_taken_by_another_truck_starts_fresh(run_dir):
+    """Truck B entering the slot truck A had: B's estimates equal B's alone, from its first row."""
+    steps, code, signals, vehicles, variants = _stepper_inputs(run_dir)
+    a, b = (code == 0), (code == 1)
+    rows = np.r_[np.flatnonzero(a), np.flatnonzero(b)]
+    t = np.r_[steps["t_s"].to_numpy()[a], 1000.0 + steps["t_s"].to_numpy()[b]]
+    slot = np.zeros(len(rows), dtype=np.int64)
+    shared = FrameStepper(variants, vehicles, 1).step_rows(t, 0.1, slot, code[rows],
+                                                           {n: v[rows] for n, v in signals.items()})
+    alone = FrameStepper(variants, vehicles, 1).step_rows(t[a.sum():], 0.1, slot[a.sum():], code[b],
+                                                          {n: v[b] for n, v in signals.items()})
+    np.testing.assert_array_equal(shared["mffrls.mass_kg"][a.sum():], alone["mffrls.mass_kg"])
+    np.testing.assert_array_equal(shared["imm_ckf.slope_rad"][a.sum():], alone["imm_ckf.slope_rad"])
 
 
-def test_non_numeric_value_is_named_with_its_row(run_dir):
-    log = _log_of(run_dir).reset_index(drop=True)
-    log["engine_torque_Nm"] = log["engine_torque_Nm"].astype(object)
-    log.loc[5, "engine_torque_Nm"] = "12x"
-    with pytest.raises(LogError, match=r"'engine_torque_Nm' row 5: '12x' is not a number"):
-        check_log(log, "mylog.csv")
-
-
-def test_flag_that_is_not_zero_or_one_is_named(run_dir):
-    log = _log_of(run_dir).reset_index(drop=True)
-    log["brake"] = log["brake"].astype(int)
-    log.loc[3, "brake"] = 7
-    with pytest.raises(LogError, match=r"'brake' row 3: 7 is not 0/1"):
-        check_log(log, "mylog.csv")
-
-
-def test_non_uniform_sample_time_is_refused(run_dir):
-    log = check_log(_log_of(run_dir), "mylog.csv")
-    first = log["truck_id"].iloc[0]
-    log = log.drop(index=log.index[log["truck_id"] == first][10])
-    with pytest.raises(LogError, match=rf"truck '{first}' has non-uniform"):
-        sample_time(log, "mylog.csv")
-
-
-def test_vehicle_table_errors_name_truck_field_and_value():
-    with pytest.raises(LogError, match=r"truck 't1': unknown truck_class 'rigid_7t'"):
-        vehicle_rows(pd.DataFrame({"truck_id": ["t1"], "truck_class": ["rigid_7t"]}), "veh.csv")
-    with pytest.raises(LogError, match=r"missing column\(s\) \['driveline_efficiency'"):
-        vehicle_rows(pd.DataFrame({"truck_id": ["t1"], "final_drive": [2.6]}), "veh.csv")
-    values = {"truck_id": ["t1"], "final_drive": [2.64], "driveline_efficiency": [0.93], "wheel_radius_m": [-0.5],
-              "drag_area_m2": [5.3], "air_density_kgpm3": [1.2], "rolling_resistance": [0.006]}
-    with pytest.raises(LogError, match=r"truck 't1': wheel_radius_m = -0.5 must be a positive number"):
-        vehicle_rows(pd.DataFrame(values), "veh.csv")
-
-
-def test_cli_estimate_on_a_missing_log_exits_2_naming_it(tmp_path, capsys):
-    absent = tmp_path / "absent.csv"
-    assert main(["estimate", str(absent), "--vehicles", str(absent), "--out", str(tmp_path / "o.parquet")]) == EXIT_BAD_INPUT
-    assert str(absent) in capsys.readouterr().err
+def test_read_table_by_suffix(tmp_path):
+    frame = pd.DataFrame({"time_s": [0.0, 0.1], "speed_mps": [10.0, 10.5]})
+    frame.to_csv(tmp_path / "log.csv", index=False)
+    frame.to_parquet(tmp_path / "log.parquet")
+    pd.testing.assert_frame_equal(read_table(tmp_path / "log.csv"), frame)
+    pd.testing.assert_frame_equal(read_table(tmp_path / "log.parquet"), frame)
+    (tmp_path / "log.xlsx").write_text("x")
+    with pytest.raises(LogError, match=r"log\.xlsx: unknown file type '\.xlsx' \(use \.csv or \.parquet\)"):
+        read_table(tmp_path / "log.xlsx")
+    with pytest.raises(FileNotFoundError, match="absent.csv"):
+        read_table(tmp_path / "absent.csv")
