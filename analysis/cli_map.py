@@ -11,7 +11,7 @@ def _cmd_map(args: argparse.Namespace) -> int:
     segment = {"segment_m": args.segment_m} if args.segment_m is not None else {}
     result = run_map(args.run_dir, args.route, args.estimators, args.out, args.quantity, args.bin_m, args.metric,
                      **segment)
-    print(format_edge_table(result.edges))
+    print(format_edge_table(result.edges, args.quantity))
     for path in result.files:
         print(f"wrote {path}")
     return 0

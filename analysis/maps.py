@@ -326,8 +326,14 @@ def write_maps(run_dir: str | Path, out_dir: str | Path | None = None, estimator
     return run_map(run_dir, estimators=estimators, out_dir=out_dir, quantity=quantity, metric=metric).pngs
 
 
-def format_edge_table(table: pd.DataFrame) -> str:
-    """The per-network-edge table as text: counts, grade, radius and every RMSE column (the rest is in the CSV)."""
-    shown = ["edge_id", "routes", "n_samples", "n_trucks", "mean_abs_grade_pct", "min_radius_m"] + \
-        [c for c in table.columns if "_rmse_" in c]
-    return table[shown].to_string(index=False, float_format=lambda x: f"{x:.2f}", na_rep="—")
+def format_edge_table(table: pd.DataFrame, quantity: str = "slope") -> str:
+    """The per-network-edge table as text: counts, grade, radius and each estimator's RMSE of ``quantity``.
+
+    The columns are headed by the estimator's name under a title line naming
+    the metric and unit; the CSV holds every metric.
+    """
+    suffix = metric_column("", quantity, "rmse")
+    rmse = {c: c[: -len(suffix)] for c in table.columns if c.endswith(suffix)}
+    shown = table[["edge_id", "routes", "n_samples", "n_trucks", "mean_abs_grade_pct", "min_radius_m", *rmse]]
+    text = shown.rename(columns=rmse).to_string(index=False, float_format=lambda x: f"{x:.2f}", na_rep="—")
+    return f"{quantity} RMSE [{ERROR_UNITS[quantity][0]}] per network edge, per estimator:\n{text}"

@@ -97,6 +97,12 @@ def colour_scale(values: np.ndarray, kind: str) -> tuple[Normalize, str, str]:
     return Normalize(0.0, top), SEQUENTIAL_CMAP, ""
 
 
+def _two_and_five(value: float, _pos: int) -> str:
+    """Label the minor ticks 2·10^k and 5·10^k of a log colour bar, plainly."""
+    leading = round(value / 10.0 ** np.floor(np.log10(value)))
+    return f"{value:g}" if leading in (2, 5) else ""
+
+
 def plot_network(
     shapes: NetworkShapes,
     panels: dict[str, pd.Series],
@@ -159,9 +165,8 @@ def plot_network(
     axes[0, 0].legend(handles=legend, loc="best", fontsize=7, framealpha=0.9)
     bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=axes.ravel().tolist(), shrink=0.8,
                        label=label + (f" ({note})" if note else ""))
-    plain = FuncFormatter(lambda value, _pos: f"{value:g}")
-    bar.ax.yaxis.set_major_formatter(plain)
-    bar.ax.yaxis.set_minor_formatter(plain if isinstance(norm, LogNorm) else NullFormatter())
+    bar.ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _pos: f"{value:g}"))
+    bar.ax.yaxis.set_minor_formatter(FuncFormatter(_two_and_five) if isinstance(norm, LogNorm) else NullFormatter())
     fig.suptitle(title)
     try:
         return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))

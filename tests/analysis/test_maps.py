@@ -203,8 +203,11 @@ def test_cli_map_prints_the_edge_table_and_exits_2_on_bad_input(tiny_run, tmp_pa
     args = ["map", str(tiny_run), "--route", "highway", "--estimator", "imm_ckf", "--metric", "p95",
             "--segment-m", "25", "--out", str(tmp_path)]
     assert main(args) == 0
-    printed = capsys.readouterr().out
-    assert "imm_ckf.slope_rmse_deg" in printed and "access_a_0" in printed
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0] == "slope RMSE [deg] per network edge, per estimator:"
+    assert printed[1].split() == ["edge_id", "routes", "n_samples", "n_trucks", "mean_abs_grade_pct", "min_radius_m",
+                                  "imm_ckf"]
+    assert any(line.split()[0] == "access_a_0" for line in printed[2:])
     assert (tmp_path / "network_slope_p95_imm_ckf.png").is_file()
     assert (pd.read_csv(tmp_path / "segments.csv").eval("s_end_m - s_start_m") == 25.0).all()
     assert main(["map", str(tiny_run), "--metric", "mae", "--out", str(tmp_path)]) == 2
