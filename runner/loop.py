@@ -35,6 +35,7 @@ from __future__ import annotations
 import json
 import pickle
 import signal
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -135,8 +136,16 @@ def _record_values(
 
 @contextmanager
 def stop_on_signals() -> Iterator[dict]:
-    """Turn SIGINT and SIGTERM into a flag the loop checks once per step."""
+    """Turn SIGINT and SIGTERM into a flag the loop checks once per step.
+
+    Only the main thread may set signal handlers; in another thread (a Dask
+    worker runs tasks in threads) the flag stays unset and signals keep
+    their handlers.
+    """
     state: dict = {"signal": None}
+    if threading.current_thread() is not threading.main_thread():
+        yield state
+        return
 
     def handler(signum, _frame):
         state["signal"] = signal.Signals(signum).name

@@ -56,6 +56,8 @@ def truck_table(fleet: dict[str, FleetEntry]) -> pa.Table:
 def _experiment_record(experiment: Experiment) -> dict:
     return {
         "run_id": experiment.run_id,
+        "config_hash": experiment.config_hash,
+        "grid_point": experiment.grid_point,
         "name": experiment.name,
         "seed": experiment.seed,
         "source": experiment.source,
@@ -119,6 +121,7 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
         run_dir / "run.json",
         {
             "run_id": experiment.run_id,
+            "config_hash": experiment.config_hash,
             "status": "interrupted" if outcome.interrupted else "complete",
             "interrupted_by": outcome.interrupted,
             "steps_done": outcome.steps_done,

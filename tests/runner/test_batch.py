@@ -1,13 +1,22 @@
-"""Batch runs: every (experiment, seed) once, in worker processes, resumable, pooled summary."""
+"""Batch runs: every grid point once in worker processes (a pool or Dask), resumable, failures recorded, one dataset."""
 
-from concurrent.futures import ProcessPoolExecutor
+from __future__ import annotations
+
+import json
 import multiprocessing
+import os
+import shutil
+from concurrent.futures import ProcessPoolExecutor
 
 import pandas as pd
+import pyarrow.dataset as ds
 import pytest
+from dask.distributed import LocalCluster
 
-from runner.batch import is_complete, plan_batch, run_batch, with_seed
-from runner.experiment import load_experiment
+from analysis.dataset import batch_runs, complete_run_dirs, read_batch_steps, read_batch_summary
+from analysis.runs import chunk_paths, read_steps
+from runner.batch import BatchFailedError, completed_hash, dask_executor, execute_batch, is_complete, plan_batch, run_batch
+from runner.cli import main
 
 TINY = """
 name = "tiny"
@@ -25,48 +34,156 @@ kind = "mffrls"
 [[estimators]]
 name = "imm_ckf"
 kind = "imm_ckf"
+[grid]
+seed = [1, 2]
 """
+_ORDER = ["run", "estimator", "quantity", "truck_id"]
+
+
+def _sorted(frame: pd.DataFrame) -> pd.DataFrame:
+    frame = frame.assign(run=frame["run"].astype(str))
+    return frame.sort_values(_ORDER).reset_index(drop=True)
 
 
 @pytest.fixture(scope="module")
-def tiny_experiment(tmp_path_factory):
+def tiny_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("batch") / "tiny.toml"
     path.write_text(TINY)
     return path
 
 
-def test_with_seed_changes_seed_and_run_id(tiny_experiment):
-    experiment = load_experiment(tiny_experiment)
-    other = with_seed(experiment, 6)
-    assert other.seed == 6 and experiment.seed == 5
-    assert other.run_id != experiment.run_id
-    assert with_seed(experiment, 5).run_id == experiment.run_id
+@pytest.fixture(scope="module")
+def pool():
+    """One pool of two spawned workers for the module's batches (spawning costs seconds each time)."""
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as executor:
+        yield executor
 
 
-def test_plan_names_one_directory_per_experiment_and_seed(tiny_experiment, tmp_path):
-    items = plan_batch([str(tiny_experiment)], [1, 2], tmp_path)
-    assert [i.run_dir.name for i in items] == ["tiny-seed1", "tiny-seed2"]
-    with pytest.raises(ValueError, match="share a directory"):
-        plan_batch([str(tiny_experiment), str(tiny_experiment)], [1], tmp_path)
+@pytest.fixture(scope="module")
+def pool_batch(tiny_file, pool, tmp_path_factory):
+    """The tiny grid (two seeds) run in the process pool."""
+    out = tmp_path_factory.mktemp("pool")
+    items = plan_batch([str(tiny_file)], None, out)
+    return out, items, execute_batch(items, out, executor=pool)
 
 
-def test_batch_runs_each_item_once_and_resumes(tiny_experiment, tmp_path):
-    items = plan_batch([str(tiny_experiment)], [1, 2], tmp_path)
-    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        summary = run_batch(items, tmp_path, executor=pool)
-    assert all(is_complete(i.run_dir) for i in items)
-    assert summary["run_id"].nunique() == 2
-    pooled = pd.read_parquet(tmp_path / "summary.parquet")
-    assert len(pooled) == sum(len(pd.read_parquet(i.run_dir / "summary.parquet")) for i in items)
+def test_plan_names_one_directory_per_grid_point_and_refuses_shared_ones(tiny_file, tmp_path):
+    items = plan_batch([str(tiny_file)], None, tmp_path)
+    assert [i.name for i in items] == ["tiny-seed1", "tiny-seed2"]
+    assert [i.run_dir for i in items] == [tmp_path / "tiny-seed1", tmp_path / "tiny-seed2"]
+    assert [i.experiment.seed for i in plan_batch([str(tiny_file)], [3, 4, 5], tmp_path)] == [3, 4, 5]
+    with pytest.raises(ValueError, match="share the directory 'tiny-seed1'"):
+        plan_batch([str(tiny_file), str(tiny_file)], None, tmp_path)
+
+
+def test_batch_runs_every_point_and_pools_their_summaries(pool_batch):
+    out, items, outcome = pool_batch
+    assert outcome.ran == ["tiny-seed1", "tiny-seed2"] and not outcome.failures and not outcome.skipped
+    assert all(is_complete(i) for i in items)
+    for item in items:
+        assert completed_hash(item.run_dir) == item.experiment.config_hash
+        recorded = json.loads((item.run_dir / "experiment.json").read_text())
+        assert recorded["grid_point"] == {"seed": item.experiment.seed}
+    pooled = pd.read_parquet(out / "summary.parquet")
+    assert pooled.columns[0] == "run"
+    for item in items:
+        own = pd.read_parquet(item.run_dir / "summary.parquet")
+        mine = pooled[pooled["run"] == item.name].drop(columns="run").reset_index(drop=True)
+        pd.testing.assert_frame_equal(mine, own)
     # different seeds draw different fleets or noise: the two runs' scores differ
-    by_run = [g.sort_values(["estimator", "quantity", "truck_id"])["rmse"].to_numpy()
-              for _, g in summary.groupby("run_id")]
+    by_run = [g.sort_values(["estimator", "quantity", "truck_id"])["rmse"].to_numpy() for _, g in pooled.groupby("run")]
     assert not (by_run[0] == by_run[1]).all()
+    assert batch_runs(out)[["run", "status"]].values.tolist() == [["tiny-seed1", "complete"], ["tiny-seed2", "complete"]]
 
-    stamps = {i.run_dir: (i.run_dir / "summary.parquet").stat().st_mtime_ns for i in items}
-    (items[1].run_dir / "run.json").unlink()  # as if the second run had been killed
-    assert not is_complete(items[1].run_dir)
-    run_batch(items, tmp_path, workers=1)
-    assert (items[0].run_dir / "summary.parquet").stat().st_mtime_ns == stamps[items[0].run_dir]
-    assert (items[1].run_dir / "summary.parquet").stat().st_mtime_ns != stamps[items[1].run_dir]
-    assert is_complete(items[1].run_dir)
+
+def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch):
+    out, items, _ = pool_batch
+    pooled = pd.read_parquet(out / "summary.parquet")
+    pd.testing.assert_frame_equal(_sorted(read_batch_summary(out)), _sorted(pooled))
+    plain = ds.dataset(out / "dataset" / "summary", partitioning="hive").to_table().to_pandas()
+    assert sorted(plain["run"].unique()) == ["tiny-seed1", "tiny-seed2"] and len(plain) == len(pooled)
+
+    steps = read_batch_steps(out, columns=["t_s", "truck_id", "mffrls.mass_kg"])
+    assert list(steps.columns) == ["run", "t_s", "truck_id", "mffrls.mass_kg"]
+    for item in items:
+        own = read_steps(item.run_dir, columns=["t_s", "mffrls.mass_kg"])
+        mine = steps[steps["run"] == item.name]
+        assert len(mine) == len(own) > 0
+        assert (mine["mffrls.mass_kg"].to_numpy() == own["mffrls.mass_kg"].to_numpy()).all()
+        for k, chunk in enumerate(chunk_paths(item.run_dir)):  # hard links: no second copy on disk
+            assert os.path.samefile(chunk, out / "dataset" / "steps" / f"run={item.name}" / f"part-{k}.parquet")
+    one = read_batch_steps(out, columns=["t_s"], runs=["tiny-seed2"])
+    assert set(one["run"]) == {"tiny-seed2"} and len(one) == len(read_steps(items[1].run_dir, columns=["t_s"]))
+    with pytest.raises(ValueError, match="no complete run 'tiny-seed9'.*tiny-seed1, tiny-seed2"):
+        read_batch_steps(out, runs=["tiny-seed9"])
+    with pytest.raises(ValueError, match="no column 'mass'"):
+        read_batch_steps(out, columns=["mass"])
+    assert complete_run_dirs(out) == [i.run_dir for i in items]
+
+
+def test_a_failing_run_is_recorded_and_the_others_complete(tiny_file, pool, tmp_path, capsys):
+    experiment = tmp_path / "fails.toml"
+    experiment.write_text(TINY.replace("seed = [1, 2]", 'seed = [1]\n"run.sumo_options" = [[], ["--no-such-option", "1"]]'))
+    out = tmp_path / "out"
+    assert main(["batch", str(experiment), "--out", str(out), "--workers", "2"]) == 1
+    printed = capsys.readouterr().out
+    bad, good = "tiny-seed1-sumo_options_--no-such-option_1", "tiny-seed1-sumo_options_empty"
+    assert "1 of 2 runs failed" in printed and f"{bad}: TraCIException" in printed
+    record = json.loads((out / bad / "run.json").read_text())
+    assert record["status"] == "failed" and "TraCIException" in record["error"]
+    assert "Traceback" in record["traceback"] and "start_simulation" in record["traceback"]
+    assert json.loads((out / good / "run.json").read_text())["status"] == "complete"
+    assert set(pd.read_parquet(out / "summary.parquet")["run"]) == {good}
+    assert dict(batch_runs(out)[["run", "status"]].values) == {good: "complete", bad: "failed"}
+    # run again: the complete run is kept, the failed one tried again (and fails again)
+    with pytest.raises(BatchFailedError, match=f"1 run\\(s\\) failed: {bad}: TraCIException"):
+        run_batch(plan_batch([str(experiment)], None, out), out, executor=pool)
+
+
+def test_resume_skips_complete_runs_and_reruns_half_done_and_edited_ones(pool_batch, pool, tiny_file, tmp_path):
+    source, _, first = pool_batch
+    out = tmp_path / "copy"
+    shutil.copytree(source, out)
+    items = plan_batch([str(tiny_file)], None, out)
+    stamps = {i.name: (i.run_dir / "summary.parquet").stat().st_mtime_ns for i in items}
+
+    again = execute_batch(items, out)
+    assert again.skipped == ["tiny-seed1", "tiny-seed2"] and again.ran == [] and again.changed == []
+    assert stamps == {i.name: (i.run_dir / "summary.parquet").stat().st_mtime_ns for i in items}
+    pd.testing.assert_frame_equal(again.summary, first.summary)
+
+    # what a kill leaves: experiment, scenario, some chunks, no run.json / summary
+    (items[1].run_dir / "run.json").unlink()
+    (items[1].run_dir / "summary.parquet").unlink()
+    (items[1].run_dir / "stale-file").write_text("from the killed run")
+    restarted = execute_batch(items, out, executor=pool)
+    assert restarted.ran == ["tiny-seed2"] and restarted.skipped == ["tiny-seed1"] and restarted.changed == []
+    assert not (items[1].run_dir / "stale-file").exists()
+    pd.testing.assert_frame_equal(restarted.summary, first.summary)  # a clean restart is bit-identical
+
+    edited = tmp_path / "tiny.toml"
+    edited.write_text(TINY.replace("duration_s = 20.0", "duration_s = 15.0"))
+    items = plan_batch([str(edited)], [2, 3], out)
+    changed = execute_batch(items, out, executor=pool)
+    assert changed.changed == ["tiny-seed2"] and changed.ran == ["tiny-seed2", "tiny-seed3"]
+    assert all(completed_hash(i.run_dir) == i.experiment.config_hash for i in items)
+    assert json.loads((items[0].run_dir / "run.json").read_text())["simulated_s"] <= 15.0 + 1e-9
+    # the dataset and the pooled summary cover this batch's runs only
+    assert sorted(read_batch_summary(out)["run"].unique()) == ["tiny-seed2", "tiny-seed3"]
+    assert sorted(p.name for p in (out / "dataset" / "steps").iterdir()) == ["run=tiny-seed2", "run=tiny-seed3"]
+
+
+def test_a_dask_cluster_gives_the_same_summary_as_the_process_pool(pool_batch, tiny_file, tmp_path, capsys):
+    _, _, pooled = pool_batch
+    out = tmp_path / "dask"
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
+        assert main(["batch", str(tiny_file), "--out", str(out), "--scheduler", cluster.scheduler_address]) == 0
+    assert f"2 runs on Dask scheduler {cluster.scheduler_address}" in capsys.readouterr().out
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "summary.parquet"), pooled.summary)  # bit-identical
+
+
+def test_a_dask_cluster_with_threaded_workers_is_refused():
+    with LocalCluster(n_workers=1, processes=False, threads_per_worker=2, dashboard_address=None) as cluster:
+        with pytest.raises(ValueError, match="several threads.*--nthreads 1"):
+            with dask_executor(cluster.scheduler_address):
+                pass
