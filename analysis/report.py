@@ -1,0 +1,196 @@
+"""The report of a run directory: ``report.md`` and ``report.html`` with its tables and figures.
+
+This module only assembles; every number comes from the module that owns it:
+
+* run facts — ``experiment.json``, ``run.json`` and ``trucks.parquet``;
+* fleet table — :func:`analysis.summary.fleet_table` (per-truck means with
+  bootstrap CIs over trucks, pooled mass RMSE);
+* variant comparison — :func:`analysis.compare.compare_variants` of the RMSE
+  per quantity (ranks, paired tests, Holm), its figures
+  (:mod:`analysis.distributions`) and ``comparison.csv`` / ``.md``;
+* estimates over time — :mod:`analysis.timeseries` for the median and the worst
+  truck by the best slope variant's RMSE (by the best mass variant's if the
+  run has no slope estimator), showing the :data:`SHOWN_VARIANTS` best
+  variants of each quantity;
+* driving conditions — :func:`analysis.conditions.condition_accuracy`, the
+  pooled RMSE of the shown variants per condition;
+* maps — :func:`analysis.maps.write_maps` (network, elevation and along-route
+  figures of the shown slope variants, in ``maps/``).
+
+Figures are linked by paths relative to the report, so the directory can be
+copied.  A run without scored samples (every truck shorter than the warm-up)
+gets a report with its facts that says so.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.compare import METRIC_UNITS, add_comparison, compare_variants, read_summary, write_comparison
+from analysis.document import Document, format_number
+from analysis.runs import read_json, read_trucks
+from analysis.samples import metric_column
+from analysis.summary import FLEET_TABLE_MEANS, fleet_table
+from sumo_net.files import write_text_atomic
+
+#: Variants of each quantity shown in the time series, condition table and maps: the best by mean RMSE.
+SHOWN_VARIANTS = 3
+
+
+def _counts(values: pd.Series) -> str:
+    return ", ".join(f"{name} {count}" for name, count in values.value_counts(sort=False).sort_index().items())
+
+
+def run_facts(run_dir: Path) -> pd.DataFrame:
+    """Two text columns (item, value): experiment, seed, fleet, duration, wall time, status and SUMO trouble."""
+    meta = read_json(run_dir, "experiment.json")
+    run = read_json(run_dir, "run.json")
+    trucks = read_trucks(run_dir)
+    trouble = run.get("sumo_trouble", {})
+    facts = {
+        "experiment": f"{meta['name']} ({meta.get('source', '?')})",
+        "run id": meta["run_id"],
+        "seed": str(meta["seed"]),
+        "trucks": f"{len(trucks)} — by class: {_counts(trucks['truck_class'])}; by route: {_counts(trucks['route'])}",
+        "simulated": f"{run.get('simulated_s', float('nan')):.1f} s at {meta['run']['step_s']:g} s steps "
+                     f"({run.get('truck_steps', 0):,} truck-steps)",
+        "wall time": f"{run.get('wall_s', float('nan')):.1f} s",
+        "status": str(run.get("status", "?")) + (f" (by {run['interrupted_by']})" if run.get("interrupted_by") else ""),
+        "SUMO trouble": ", ".join(f"{count} {name.replace('_', ' ')}" for name, count in trouble.items()) or "none",
+        "estimator variants": str(len(meta["estimators"])),
+        "faults": ", ".join(f["name"] for f in meta.get("faults", [])) or "none",
+        "scoring": f"after a {meta['scoring']['warmup_s']:g} s warm-up per truck",
+    }
+    return pd.DataFrame({"item": list(facts), "value": list(facts.values())})
+
+
+def fleet_cells(table: pd.DataFrame) -> pd.DataFrame:
+    """The fleet table (:func:`analysis.summary.fleet_table`) as text: each mean over trucks with its CI."""
+    cells = pd.DataFrame({"estimator": table.index, "kind": table["kind"].to_numpy(),
+                          "trucks": table["trucks"].astype(str).to_numpy(),
+                          "mass_rmse_kg": table["mass_rmse_kg"].map(format_number).to_numpy()})
+    for column in FLEET_TABLE_MEANS:
+        mean, low, high = (table[column + tail].to_numpy(dtype=float) for tail in ("", "_ci_low", "_ci_high"))
+        cells[column] = [format_number(m) if not np.isfinite(m) else
+                         f"{format_number(m)} [{format_number(a)}, {format_number(b)}]" for m, a, b in zip(mean, low, high)]
+    for column in ("converged_5pct", "gated_share"):
+        cells[column] = table[column].map(format_number).to_numpy()
+    return cells
+
+
+def condition_cells(table: pd.DataFrame, shown: dict[str, list[str]]) -> pd.DataFrame:
+    """The condition table (:func:`analysis.conditions.condition_accuracy`) as text: counts and the shown RMSEs.
+
+    An IMM variant among the shown slope variants also gets its mean kinematic-mode probability.
+    """
+    cells = table[["condition", "bin", "n_samples", "n_trucks"]].astype(str)
+    for quantity, names in shown.items():
+        for name in names:
+            cells[f"{name} {quantity} RMSE [{METRIC_UNITS[quantity]}]"] = \
+                table[metric_column(name, quantity, "rmse")].map(format_number)
+            if quantity == "slope" and f"{name}.p_kinematic_mean" in table:
+                cells[f"{name} p(kinematic)"] = table[f"{name}.p_kinematic_mean"].map(lambda p: f"{p:.2f}")
+    return cells
+
+
+def condition_table(run_dir: Path, shown: dict[str, list[str]]) -> pd.DataFrame:
+    """The pooled condition table (:func:`analysis.conditions.condition_accuracy`) of the shown variants."""
+    from analysis.conditions import LABEL_COLUMNS, condition_accuracy
+    from analysis.samples import read_scored
+
+    scored = read_scored(run_dir, LABEL_COLUMNS, list(dict.fromkeys(v for names in shown.values() for v in names)))
+    return condition_accuracy(scored.steps, scored.variants)
+
+
+def _relative(paths: list[Path], root: Path) -> list[str]:
+    return [Path(p).resolve().relative_to(root.resolve()).as_posix() for p in paths]
+
+
+def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: int = 0,
+                 maps: bool = True) -> list[Path]:
+    """Write ``report.md`` and ``report.html`` of a run, with every table and figure they link.
+
+    Parameters
+    ----------
+    run_dir : path
+        A finished run directory (with ``summary.parquet``).
+    out_dir : path, optional
+        Where the report and its figures go (default ``run_dir``).
+    seed : int
+        Bootstrap seed of the comparison.
+    maps : bool
+        Draw the maps (the slowest part: a few seconds per route).
+
+    Returns
+    -------
+    list of Path
+        report.md, report.html, then every other file written.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``run_dir`` holds no results (names the missing file).
+    """
+    from analysis.maps import write_maps
+    from analysis.timeseries import representative_trucks, write_truck_figures
+
+    run_dir = Path(run_dir)
+    out = Path(out_dir) if out_dir is not None else run_dir
+    summary = read_summary(run_dir)
+    facts = run_facts(run_dir)
+    doc = Document(f"massgrade report: {facts.loc[facts['item'] == 'run id', 'value'].iloc[0]}")
+    doc.heading("Run").table(facts, align="ll")
+    written: list[Path] = []
+    if summary.empty:
+        doc.paragraph("**No scored samples**: every truck's record is shorter than the scoring warm-up, so there "
+                      "are no errors to report.")
+        return [*_write(doc, out), *written]
+
+    doc.heading("Fleet table")
+    doc.paragraph("Per estimator: `mass_rmse_kg` pooled over all scored samples; the other columns are means over "
+                  "trucks with a 95 % bootstrap CI over trucks (`t_conv_5pct_s` over the trucks whose mass settled "
+                  "within 5 %); `converged_5pct` = share of trucks whose mass error stayed within 5 % over their last "
+                  "window; `gated_share` = share of present measurements the variant rejected.")
+    doc.table(fleet_cells(fleet_table(summary, seed=seed)))
+
+    comparison = compare_variants(summary, seed=seed)
+    written += write_comparison(comparison, out)
+    doc.heading("Variant comparison")
+    doc.paragraph("Also in `comparison.csv` and `comparison.md` (`massgrade compare` gives the same).")
+    add_comparison(doc, comparison, level=3)
+
+    shown = {q: list(values.columns[:SHOWN_VARIANTS]) for (q, _m), values in comparison.values.items()}
+    by = "slope" if "slope" in shown else "mass"
+    best = shown[by][0]
+    per_truck = comparison.values[(by, "rmse")][best].droplevel("run_id")
+    trucks = representative_trucks(per_truck)
+    caption = f"{by} RMSE of {best}"
+    figures = write_truck_figures(run_dir, trucks, shown, out, caption)
+    written += figures
+    doc.heading("Estimates over time")
+    doc.paragraph(f"The median and the worst truck by the {caption}, with the {SHOWN_VARIANTS} best variants of each "
+                  "quantity; red bands and ticks: a fault was active.")
+    for (role, truck), path in zip(trucks.items(), _relative(figures, out)):
+        doc.image(path, f"{truck} ({role} by {caption}): estimates against truth over time")
+
+    doc.heading("Driving conditions")
+    doc.paragraph("RMSE over the scored samples in each condition (every variant, the biases and the per-truck "
+                  "scores: `massgrade conditions`).")
+    doc.table(condition_cells(condition_table(run_dir, shown), shown))
+
+    if maps and "slope" in shown:
+        pngs = write_maps(run_dir, out / "maps", estimators=shown["slope"])
+        written += pngs
+        doc.heading("Maps")
+        doc.paragraph(f"Slope accuracy along the roads for {', '.join(shown['slope'])} (`massgrade map`; tables and "
+                      "edgeData in `maps/`).")
+        for path in _relative(pngs, out):
+            doc.image(path, Path(path).stem.replace("_", " "))
+    return [*_write(doc, out), *written]
+
+
+def _write(doc: Document, out: Path) -> list[Path]:
+    return [write_text_atomic(out / "report.md", doc.markdown()), write_text_atomic(out / "report.html", doc.html())]
