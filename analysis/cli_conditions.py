@@ -6,18 +6,19 @@ import argparse
 
 
 def _cmd_conditions(args: argparse.Namespace) -> int:
-    from analysis.conditions import format_condition_table, run_conditions
+    from analysis.conditions import format_condition_table
+    from analysis.scores import write_scores
 
-    table, path = run_conditions(args.run_dir, args.estimators, args.out)
-    print(format_condition_table(table))
-    print(f"wrote {path}")
+    scores, paths = write_scores(args.run_dir, args.out, args.estimators)
+    print(format_condition_table(scores.conditions))
+    print("wrote " + ", ".join(map(str, paths)))
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``conditions`` to the subcommands."""
-    conditions = sub.add_parser("conditions", help="accuracy per driving condition (CSV and table)")
+    conditions = sub.add_parser("conditions", help="accuracy per driving condition (table, CSV and parquet)")
     conditions.add_argument("run_dir")
     conditions.add_argument("--estimators", nargs="+", help="estimator variants (default: all of the run)")
-    conditions.add_argument("--out", help="CSV path (default: RUN_DIR/conditions.csv)")
+    conditions.add_argument("--out", help="directory of conditions.csv and the score files (default: RUN_DIR)")
     conditions.set_defaults(func=_cmd_conditions)

@@ -4,9 +4,11 @@ Every scored sample (:mod:`analysis.samples`) gets one label per condition
 family from the truth the runner recorded (intervals closed on the left):
 
 ==============  ==============================================================
-motion          |r| of the true yaw rate r: straight < 1 °/s ≤ gentle curve <
-                3 °/s ≤ turning (at 8 m/s, 3 °/s is a 150 m radius; the
-                kinematic slope model's error term v_y·r grows with r)
+motion          path curvature κ = |r|/v of the true yaw rate r and speed v:
+                straight κ < 1/1000 m⁻¹ ≤ curve < 1/250 m⁻¹ ≤ turning (radius
+                R = 1/κ above 1000 m, 250–1000 m, at most 250 m; the default
+                network's curves have radii of 40–500 m); below 1 m/s the
+                curvature is not defined and the sample is "slow"
 grade           100·tan β of the true slope β: steep down < −5 % ≤ moderate
                 down < −2 % ≤ flat < 2 % ≤ moderate up < 5 % ≤ steep up
 speed           true speed in 5 m/s bins up to 20 m/s and above
@@ -17,10 +19,15 @@ truck_class     the truck's class
 load            load / largest payload of the class: < 1/3 ≤ · < 2/3 ≤ ·
 ==============  ==============================================================
 
-Per label: n samples, n trucks, RMSE and bias of every estimator
+Per label, pooled over the samples (:func:`condition_accuracy`): n samples,
+n trucks, RMSE and bias of every estimator
 (:func:`analysis.samples.accuracy_table`) and, for an IMM variant, the mean
 probability of its kinematic mode — the paper's claim is that it is high on
-straights and low in turns.
+straights and low in turns.  Per truck and label (:func:`condition_truck_scores`):
+RMSE, bias and 95th percentile of |e| in the units of :mod:`analysis.summary`
+(kg, deg; ``rmse_pct`` for mass), whose means over trucks with bootstrap
+intervals (:func:`analysis.summary.fleet_means`) join the pooled table
+(:func:`with_fleet_intervals`).
 """
 
 from __future__ import annotations
@@ -30,8 +37,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.samples import accuracy_table, read_scored
-from sumo_net.files import write_atomically
+from analysis.samples import ERROR_UNITS, accuracy_table, metric_column
+from analysis.document import format_number
+from analysis.summary import QUANTITIES, estimate_errors, format_interval
 
 #: Step columns the labels are made from (besides the truck facts every scored sample carries).
 LABEL_COLUMNS = ["true.yaw_rate_radps", "true.speed_mps", "true.shifting", "true.brake", "fault.*"]
@@ -39,13 +47,16 @@ LABEL_COLUMNS = ["true.yaw_rate_radps", "true.speed_mps", "true.shifting", "true
 
 def _interval_labels(values: np.ndarray, edges: tuple[float, ...], names: list[str]) -> pd.Categorical:
     """Ordered labels of ``values`` in [−∞, e₀), [e₀, e₁), …, [e_last, ∞)."""
-    bins = np.searchsorted(np.asarray(edges, dtype=float), values, side="right")
-    labels = np.asarray(names, dtype=object)[bins]
-    return pd.Categorical(labels, categories=names, ordered=True)
+    return pd.Categorical.from_codes(_interval_codes(values, edges), categories=names, ordered=True)
+
+
+def _interval_codes(values: np.ndarray, edges: tuple[float, ...]) -> np.ndarray:
+    """Index k of the interval [e_{k−1}, e_k) holding each value (e_{−1} = −∞, e_n = ∞)."""
+    return np.searchsorted(np.asarray(edges, dtype=float), values, side="right")
 
 
 def _two_way(flags: np.ndarray, on: str, off: str) -> pd.Categorical:
-    return pd.Categorical(np.where(flags, on, off), categories=[off, on], ordered=True)
+    return pd.Categorical.from_codes(np.asarray(flags, dtype=bool).astype(np.int8), categories=[off, on], ordered=True)
 
 
 def _ascending(name: str, values: tuple[float, ...]) -> tuple[float, ...]:
@@ -60,8 +71,10 @@ class DrivingConditions:
 
     Parameters
     ----------
-    turn_yaw_rate_degps : tuple of 2 float
-        |yaw rate| edges straight / gentle curve / turning, °/s.
+    curvature_per_m : tuple of 2 float
+        κ edges straight / curve / turning, 1/m.
+    min_speed_mps : float
+        Below this speed κ = |r|/v is not defined: motion "slow".
     grade_pct : tuple of 2 float
         |grade| edges flat / moderate / steep, percent (applied up and down).
     speed_mps : tuple of float
@@ -79,18 +92,22 @@ class DrivingConditions:
 
     def __init__(
         self,
-        turn_yaw_rate_degps: tuple[float, float] = (1.0, 3.0),
+        curvature_per_m: tuple[float, float] = (1 / 1000, 1 / 250),
+        min_speed_mps: float = 1.0,
         grade_pct: tuple[float, float] = (2.0, 5.0),
         speed_mps: tuple[float, ...] = (5.0, 10.0, 15.0, 20.0),
         load_share: tuple[float, ...] = (1 / 3, 2 / 3),
     ) -> None:
-        self.turn_yaw_rate_degps = _ascending("turn_yaw_rate_degps", turn_yaw_rate_degps)
+        self.curvature_per_m = _ascending("curvature_per_m", curvature_per_m)
         self.grade_pct = _ascending("grade_pct", grade_pct)
         self.speed_mps = _ascending("speed_mps", speed_mps)
         self.load_share = _ascending("load_share", load_share)
-        for name in ("turn_yaw_rate_degps", "grade_pct"):
+        for name in ("curvature_per_m", "grade_pct"):
             if len(getattr(self, name)) != 2 or getattr(self, name)[0] <= 0:
                 raise ValueError(f"{name} = {getattr(self, name)!r} must be two positive increasing edges")
+        if not min_speed_mps > 0:
+            raise ValueError(f"min_speed_mps = {min_speed_mps!r} must be > 0")
+        self.min_speed_mps = float(min_speed_mps)
 
     def labels(self, steps: pd.DataFrame) -> pd.DataFrame:
         """One ordered categorical column per family, on the index of ``steps``.
@@ -99,17 +116,20 @@ class DrivingConditions:
         fault flags, none meaning clean), ``true.slope_rad``, ``truck_class``
         and ``load_share``.
         """
-        (r1, r2), (g1, g2) = self.turn_yaw_rate_degps, self.grade_pct
-        yaw = np.degrees(np.abs(steps["true.yaw_rate_radps"].to_numpy(dtype=float)))
-        grade = 100.0 * np.tan(steps["true.slope_rad"].to_numpy(dtype=float))
+        (k1, k2), (g1, g2) = self.curvature_per_m, self.grade_pct
         speed = steps["true.speed_mps"].to_numpy(dtype=float)
+        slow = ~(speed >= self.min_speed_mps)
+        curvature = np.abs(steps["true.yaw_rate_radps"].to_numpy(dtype=float)) / np.where(slow, np.inf, speed)
+        motion_names = [f"straight R > {1 / k1:g} m", f"curve R {1 / k2:g}–{1 / k1:g} m", f"turning R ≤ {1 / k2:g} m",
+                        f"slow v < {self.min_speed_mps:g} m/s"]
+        motion = np.where(slow, len(motion_names) - 1, _interval_codes(curvature, (k1, k2)))
+        grade = 100.0 * np.tan(steps["true.slope_rad"].to_numpy(dtype=float))
         faults = [c for c in steps.columns if c.startswith("fault.")]
         any_fault = steps[faults].to_numpy(dtype=bool).any(axis=1) if faults else np.zeros(len(steps), bool)
         v, s = self.speed_mps, self.load_share
-        classes = steps["truck_class"].astype(str).to_numpy()
+        classes = steps["truck_class"].astype(str).astype("category")
         labels = {
-            "motion": _interval_labels(yaw, (r1, r2), [
-                f"straight |r| < {r1:g} °/s", f"gentle curve {r1:g}–{r2:g} °/s", f"turning |r| ≥ {r2:g} °/s"]),
+            "motion": pd.Categorical.from_codes(motion, categories=motion_names, ordered=True),
             "grade": _interval_labels(grade, (-g2, -g1, g1, g2), [
                 f"steep down < −{g2:g} %", f"moderate down −{g2:g}…−{g1:g} %", f"flat |g| < {g1:g} %",
                 f"moderate up {g1:g}–{g2:g} %", f"steep up ≥ {g2:g} %"]),
@@ -118,7 +138,7 @@ class DrivingConditions:
             "shifting": _two_way(steps["true.shifting"].to_numpy(dtype=bool), "shifting", "in gear"),
             "braking": _two_way(steps["true.brake"].to_numpy(dtype=bool), "braking", "not braking"),
             "faults": _two_way(any_fault, "fault active", "clean"),
-            "truck_class": pd.Categorical(classes, categories=sorted(set(classes)), ordered=True),
+            "truck_class": pd.Categorical(classes, categories=sorted(classes.cat.categories), ordered=True),
             "load": _interval_labels(steps["load_share"].to_numpy(dtype=float), s, [f"load < {s[0]:.0%}"] + [
                 f"load {a:.0%}–{b:.0%}" for a, b in zip(s, s[1:])] + [f"load ≥ {s[-1]:.0%}"]),
         }
@@ -159,37 +179,117 @@ def condition_accuracy(
     return pd.concat(tables, ignore_index=True)
 
 
-def run_conditions(
-    run_dir: str | Path,
-    estimators: list[str] | None = None,
-    out_csv: str | Path | None = None,
-    conditions: DrivingConditions | None = None,
-) -> tuple[pd.DataFrame, Path]:
-    """What ``massgrade conditions`` does: :func:`condition_accuracy` of a run, written as CSV.
+#: Per-truck condition metrics (units of :mod:`analysis.summary`) that get fleet means.
+CONDITION_METRICS = ("rmse", "rmse_pct", "bias", "p95_abs_error")
+
+
+def condition_truck_scores(
+    steps: pd.DataFrame, variants: dict[str, list[str]], conditions: DrivingConditions | None = None
+) -> pd.DataFrame:
+    """Accuracy of every estimator per truck and driving condition.
+
+    For truck i, label L and the errors e_k of :func:`analysis.summary.estimate_errors`
+    (kg, deg) at its scored samples k with label L and a finite estimate:
+    ``rmse`` = √(mean e²), ``bias`` = mean e, ``p95_abs_error`` = 95th
+    percentile of |e|, and for mass ``rmse_pct`` = 100·rmse / m_i.
 
     Parameters
     ----------
-    run_dir : path
-    estimators : list of str, optional
-        Default: every estimator of the run.
-    out_csv : path, optional
-        Default ``<run_dir>/conditions.csv``.
+    steps : DataFrame
+        Scored samples (:func:`analysis.samples.read_scored` with
+        :data:`LABEL_COLUMNS`): ``truck_id``, truths, estimates,
+        ``mass_true_kg`` and the columns :meth:`DrivingConditions.labels` reads.
+    variants : dict
+        {variant: [quantity, ...]}.
     conditions : DrivingConditions, optional
 
-    Raises
-    ------
-    FileNotFoundError, ValueError
-        Not a run directory; an unknown estimator (the message lists the recorded ones).
+    Returns
+    -------
+    DataFrame
+        Long format, one row per (truck, estimator, quantity, condition,
+        label) with samples: ``truck_id``, ``estimator``, ``quantity``,
+        ``unit``, ``condition``, ``label``, ``n_samples``, ``rmse``,
+        ``rmse_pct`` (NaN for slope), ``bias``, ``p95_abs_error``; families
+        in :attr:`DrivingConditions.families` order, labels in their order.
     """
-    scored = read_scored(run_dir, LABEL_COLUMNS, estimators)
-    table = condition_accuracy(scored.steps, scored.variants, conditions)
-    path = Path(out_csv) if out_csv is not None else Path(run_dir) / "conditions.csv"
-    write_atomically(path, lambda tmp: table.to_csv(tmp, index=False))
-    return table, path
+    conditions = conditions or DrivingConditions()
+    labels = conditions.labels(steps)
+    pairs = [(v, q) for v, qs in variants.items() for q in qs]
+    errors = pd.DataFrame({pair: estimate_errors(steps, *pair) for pair in pairs}, index=steps.index)
+    errors.columns = pd.MultiIndex.from_tuples(pairs, names=["estimator", "quantity"])
+    truck = steps["truck_id"].astype("category").rename("truck_id")  # categorical: fast grouping
+    parts = []
+    for family in conditions.families:
+        by = [truck, labels[family].rename("label")]
+        metrics = {
+            "n_samples": errors.groupby(by, observed=True).count(),
+            "rmse": np.sqrt((errors**2).groupby(by, observed=True).mean()),
+            "bias": errors.groupby(by, observed=True).mean(),
+            "p95_abs_error": errors.abs().groupby(by, observed=True).quantile(0.95),
+        }
+        long = pd.concat({name: table.stack(["estimator", "quantity"]) for name, table in metrics.items()}, axis=1)
+        part = long[long["n_samples"] > 0].reset_index()
+        parts.append(part.assign(condition=family, family_rank=len(parts), label_rank=part["label"].cat.codes,
+                                 label=part["label"].astype(str)))
+    table = pd.concat(parts, ignore_index=True)
+    mass = table["quantity"] == "mass"
+    table["truck_id"] = table["truck_id"].astype(str)
+    true_mass = table["truck_id"].map(steps.groupby(truck.astype(str), observed=True)["mass_true_kg"].first())
+    table["rmse_pct"] = np.where(mass, 100.0 * table["rmse"] / true_mass, np.nan)
+    table["unit"] = table["quantity"].map({q: u for q, (*_rest, u) in QUANTITIES.items()})
+    table["n_samples"] = table["n_samples"].astype(np.int64)
+    table = table.sort_values(["family_rank", "estimator", "quantity", "label_rank", "truck_id"], kind="stable")
+    columns = ["truck_id", "estimator", "quantity", "unit", "condition", "label", "n_samples", *CONDITION_METRICS]
+    return table[columns].reset_index(drop=True)
+
+
+def truck_rmse_column(variant: str, quantity: str) -> str:
+    """Column of the pooled table holding the mean over trucks of the per-truck RMSE (deg; % for mass)."""
+    return metric_column(variant, quantity, "truck_rmse")
+
+
+def with_fleet_intervals(table: pd.DataFrame, fleet: pd.DataFrame) -> pd.DataFrame:
+    """The pooled condition table with, per (variant, quantity), the fleet mean of the per-truck RMSE and its CI.
+
+    Parameters
+    ----------
+    table : DataFrame
+        :func:`condition_accuracy`.
+    fleet : DataFrame
+        :func:`analysis.summary.fleet_means` of :func:`condition_truck_scores`
+        by estimator, quantity, condition and label (with ``rmse`` and ``rmse_pct``).
+
+    Returns
+    -------
+    DataFrame
+        ``table`` plus :func:`truck_rmse_column` and its ``_ci_low`` /
+        ``_ci_high`` (slope: of ``rmse`` in deg, mass: of ``rmse_pct``);
+        NaN where no truck has samples of the label.
+    """
+    out = table.copy()
+    keyed = fleet.set_index(["estimator", "quantity", "condition", "label"]).sort_index()
+    for variant, quantity in dict.fromkeys(zip(fleet["estimator"], fleet["quantity"])):
+        metric = "rmse_pct" if quantity == "mass" else "rmse"
+        rows = keyed.loc[(variant, quantity)].reindex(pd.MultiIndex.from_arrays([out["condition"], out["bin"]]))
+        for tail in ("", "_ci_low", "_ci_high"):
+            out[truck_rmse_column(variant, quantity) + tail] = rows[metric + tail].to_numpy()
+    return out
 
 
 def format_condition_table(table: pd.DataFrame) -> str:
-    """The condition table as text: counts, every RMSE and the IMM mode means (biases are in the CSV)."""
-    shown = ["condition", "bin", "n_samples", "n_trucks"]
-    shown += [c for c in table.columns if "_rmse_" in c or c.endswith("_mean")]
-    return table[shown].to_string(index=False, float_format=lambda x: f"{x:.3f}", na_rep="—")
+    """The condition table as text: counts, per variant the fleet mean of the per-truck RMSE with its CI, IMM modes.
+
+    Pooled RMSEs and biases are in the CSV.
+    """
+    shown = table[["condition", "bin", "n_samples", "n_trucks"]].copy()
+    for column in [c for c in table.columns if "_truck_rmse_" in c and not c.endswith(("_ci_low", "_ci_high"))]:
+        shown[column.replace("_truck_rmse", "")] = [format_interval(*cell) for cell in zip(
+            table[column], table[column + "_ci_low"], table[column + "_ci_high"])]
+    for column in [c for c in table.columns if c.endswith("_mean")]:
+        shown[column] = table[column].map(format_number)
+    units = ", ".join(f"{quantity} {unit}" for quantity, (unit, _tag) in ERROR_UNITS.items())
+    return "\n".join([
+        f"per-truck RMSE in each condition, mean over trucks [95 % bootstrap CI over trucks] ({units}); "
+        "pooled RMSE and bias in the CSV",
+        shown.to_string(index=False),
+    ])

@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.bootstrap import bootstrap_ci
+from analysis.document import format_number
 from analysis.runs import read_json, read_steps, read_trucks, step_columns
 
 #: Estimate column suffix, truth column and unit conversion per quantity.
@@ -109,7 +110,7 @@ def settling_times(t_s: np.ndarray, truck_ids: np.ndarray, rel_error: np.ndarray
 
 def _step_shares(steps: pd.DataFrame, variant: str) -> pd.DataFrame:
     """Per truck: the :data:`STEP_FLAGS` shares of ``variant`` over all its recorded steps (NaN if not recorded)."""
-    ids = steps["truck_id"].to_numpy()
+    ids = steps["truck_id"].array  # categorical: fast grouping
     shares = {}
     for flag, column in STEP_FLAGS.items():
         name = f"{variant}.{flag}"
@@ -120,7 +121,7 @@ def _step_shares(steps: pd.DataFrame, variant: str) -> pd.DataFrame:
 
 def _per_truck(frame: pd.DataFrame, error: np.ndarray, scored: np.ndarray) -> pd.DataFrame:
     keep = scored & np.isfinite(error)  # a NaN estimate (no output yet) counts in no metric
-    err = pd.DataFrame({"truck_id": frame["truck_id"].to_numpy(), "e": error, "a": np.abs(error)})[keep]
+    err = pd.DataFrame({"truck_id": frame["truck_id"].array, "e": error, "a": np.abs(error)})[keep]
     err["e2"] = err["e"] ** 2
     grouped = err.groupby("truck_id", observed=True)
     return pd.DataFrame(
@@ -137,7 +138,7 @@ def _per_truck(frame: pd.DataFrame, error: np.ndarray, scored: np.ndarray) -> pd
 
 def _converged(frame: pd.DataFrame, rel_error: np.ndarray, window_s: float, tolerance: float) -> pd.Series:
     t = frame["t_s"].to_numpy()
-    ids = frame["truck_id"].to_numpy()
+    ids = frame["truck_id"].array
     last_t = pd.Series(t).groupby(ids, observed=True).transform("max").to_numpy()
     in_window = t >= last_t - window_s
     ok = pd.Series(np.abs(rel_error) <= tolerance)[in_window]
@@ -173,7 +174,7 @@ def summarize_run(run_dir: Path) -> pd.DataFrame:
                         steps[scored], rel[scored], scoring["converged_window_s"], scoring["converged_tolerance"]
                     )
                     for column, tolerance in SETTLING_BANDS.items():
-                        times = settling_times(steps["t_s"].to_numpy(), steps["truck_id"].to_numpy(), rel, tolerance)
+                        times = settling_times(steps["t_s"].to_numpy(), steps["truck_id"].array, rel, tolerance)
                         table[column] = times.reindex(table.index)  # the scored trucks only
                 table = table.join(shares).assign(
                     estimator=variant, kind=kinds.get(variant, variant), quantity=quantity, unit=QUANTITIES[quantity][3])
@@ -268,6 +269,10 @@ def fleet_table(summary: pd.DataFrame, n_resamples: int = N_RESAMPLES, seed: int
     ``gated_share`` (mean over trucks; of the mass rows where the variant has
     both quantities, the share is the same).
     """
+    missing = [c for c in FLEET_METRICS if c not in summary.columns]
+    if missing:
+        raise ValueError(f"the summary table lacks column(s) {', '.join(missing)}: written by an older massgrade; "
+                         "summarize_run(run_dir) scores the run again")
     if summary.empty:
         return pd.DataFrame(columns=["kind", "trucks", "mass_rmse_kg", "converged_5pct", "gated_share"]
                             ).rename_axis("estimator")
@@ -294,8 +299,10 @@ def fleet_table(summary: pd.DataFrame, n_resamples: int = N_RESAMPLES, seed: int
     return pd.DataFrame.from_dict(rows, orient="index").rename_axis("estimator")
 
 
-def _number(x: float) -> str:
-    return "—" if not np.isfinite(x) else f"{x:.3f}" if abs(x) < 10 else f"{x:.1f}"
+def format_interval(mean: float, low: float, high: float) -> str:
+    """A mean with its interval as printed: ``0.433 [0.412, 0.461]`` ("—" when the mean is not finite)."""
+    return format_number(mean) if not np.isfinite(mean) else (
+        f"{format_number(mean)} [{format_number(low)}, {format_number(high)}]")
 
 
 def format_fleet_table(table: pd.DataFrame, tolerance: float = 0.05) -> str:
@@ -303,14 +310,12 @@ def format_fleet_table(table: pd.DataFrame, tolerance: float = 0.05) -> str:
     if table.empty:
         return "(no scored samples: every truck's record is shorter than the scoring warm-up)"
     shown = pd.DataFrame({"kind": table["kind"], "trucks": table["trucks"],
-                          "mass_rmse_kg": table["mass_rmse_kg"].map(_number)})
+                          "mass_rmse_kg": table["mass_rmse_kg"].map(format_number)})
     for column in FLEET_TABLE_MEANS:
         mean, low, high = (table[column + tail].to_numpy(dtype=float) for tail in ("", "_ci_low", "_ci_high"))
-        shown[column] = [
-            _number(m) if not np.isfinite(m) else f"{_number(m)} [{_number(a)}, {_number(b)}]"
-            for m, a, b in zip(mean, low, high)]
-    shown[f"converged_{tolerance:.0%}"] = table["converged_5pct"].map(_number)
-    shown["gated"] = table["gated_share"].map(_number)
+        shown[column] = [format_interval(*cell) for cell in zip(mean, low, high)]
+    shown[f"converged_{tolerance:.0%}"] = table["converged_5pct"].map(format_number)
+    shown["gated"] = table["gated_share"].map(format_number)
     order = ["kind", "trucks", "mass_rmse_kg", "mass_rmse_pct", "t_conv_5pct_s", f"converged_{tolerance:.0%}",
              "slope_rmse_deg", "gated"]
     return "\n".join([

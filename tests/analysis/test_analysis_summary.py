@@ -112,8 +112,8 @@ def test_format_fleet_table_shows_each_mean_with_its_interval_and_names_the_tole
            "slope_rmse_deg_ci_low": np.nan, "slope_rmse_deg_ci_high": np.nan, "gated_share": 0.25}
     table = pd.DataFrame([row], index=pd.Index(["m1"], name="estimator"))
     text = format_fleet_table(table, tolerance=0.1)
-    assert "converged_10%" in text and "123.5" in text and "1.500 [1.250, 1.750]" in text
-    assert "42.0 [30.0, 55.5]" in text and "0.250" in text
+    assert "converged_10%" in text and "123.5" in text and "1.5 [1.25, 1.75]" in text
+    assert "42 [30, 55.5]" in text and "0.25" in text
     m1_line = text.splitlines()[-1]
     assert m1_line.split()[0] == "m1" and "—" in m1_line  # no slope estimate
     assert "CI" in text.splitlines()[0]

@@ -1,5 +1,7 @@
 """analysis.conditions: labels at their bin edges, closed-form accuracy per condition, a tiny real run.
 
+Motion labels come from the path curvature κ = |r|/v: at v = 10 m/s a yaw rate
+of 0.01 rad/s is κ = 1/1000 m⁻¹ (a 1000 m radius), 0.04 rad/s is 1/250 m⁻¹.
 Hand-built: the slope error is 0.5° on straights and 2° in turns, the IMM's
 kinematic-mode probability 0.9 and 0.2, so each motion bin's RMSE and mode
 mean are those numbers.  Real: every condition family partitions the scored
@@ -16,9 +18,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.conditions import DrivingConditions, condition_accuracy, format_condition_table, run_conditions
+from analysis.conditions import DrivingConditions, condition_accuracy, format_condition_table
 from analysis.runs import read_json, read_steps
 from analysis.samples import add_errors, read_scored
+from analysis.scores import score_run
 from runner.cli import main
 
 DEG = 180.0 / math.pi
@@ -32,11 +35,17 @@ def _frame(**columns) -> pd.DataFrame:
     return pd.DataFrame({**base, **columns})
 
 
-def test_motion_bins_are_closed_on_the_left_at_1_and_3_deg_per_s():
-    yaw_degps = np.array([0.0, 0.999, 1.0, -2.5, 3.0, -10.0])
-    labels = DrivingConditions().labels(_frame(**{"true.yaw_rate_radps": np.radians(yaw_degps)}))["motion"]
-    assert [label.split()[0] for label in labels] == ["straight", "straight", "gentle", "gentle", "turning", "turning"]
-    assert list(labels.cat.categories) == ["straight |r| < 1 °/s", "gentle curve 1–3 °/s", "turning |r| ≥ 3 °/s"]
+def test_motion_bins_are_curvature_bins_closed_on_the_left_at_1_over_1000_and_1_over_250_per_m():
+    yaw = np.array([0.0, 0.00999, 0.01, -0.03, 0.04, -0.5, 0.02, 0.3, 0.0])
+    speed = np.array([10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 40.0, 0.99, 0.0])  # 0.02 rad/s at 40 m/s: R = 2 km
+    frame = _frame(**{"true.yaw_rate_radps": yaw, "true.speed_mps": speed})
+    labels = DrivingConditions().labels(frame)["motion"]
+    assert [label.split()[0] for label in labels] == [
+        "straight", "straight", "curve", "curve", "turning", "turning", "straight", "slow", "slow"]
+    assert list(labels.cat.categories) == [
+        "straight R > 1000 m", "curve R 250–1000 m", "turning R ≤ 250 m", "slow v < 1 m/s"]
+    custom = DrivingConditions(curvature_per_m=(1 / 500, 1 / 100), min_speed_mps=0.5).labels(frame)["motion"]
+    assert custom.iloc[3] == "curve R 100–500 m" and custom.iloc[7] == "turning R ≤ 100 m"
 
 
 def test_grade_bins_split_up_and_down_at_2_and_5_percent():
@@ -70,7 +79,8 @@ def test_speed_load_flag_and_fault_labels():
 
 
 @pytest.mark.parametrize("kwargs, field", [
-    ({"turn_yaw_rate_degps": (3.0, 1.0)}, "turn_yaw_rate_degps"),
+    ({"curvature_per_m": (0.004, 0.001)}, "curvature_per_m"),
+    ({"min_speed_mps": 0.0}, "min_speed_mps"),
     ({"grade_pct": (0.0, 5.0)}, "grade_pct"),
     ({"grade_pct": (2.0, 5.0, 8.0)}, "grade_pct"),
     ({"speed_mps": ()}, "speed_mps"),
@@ -88,7 +98,7 @@ def test_constant_error_per_motion_bin_gives_that_rmse_and_the_mode_mean():
     slope = np.linspace(-0.03, 0.03, 60)
     frame = _frame(**{
         "truck_id": ["u"] * 30 + ["w"] * 30,
-        "true.yaw_rate_radps": np.where(turning, np.radians(6.0), 0.0),
+        "true.yaw_rate_radps": np.where(turning, 0.1, 0.0),  # R = 120 m at 12 m/s
         "true.slope_rad": slope,
         "true.mass_kg": 20_000.0,
         "imm.slope_rad": slope + error_deg / DEG,
@@ -98,8 +108,8 @@ def test_constant_error_per_motion_bin_gives_that_rmse_and_the_mode_mean():
     variants = {"imm": ["slope"], "rls": ["mass"]}
     table = condition_accuracy(add_errors(frame, variants), variants)
     motion = table[table["condition"] == "motion"].set_index("bin")
-    straight, turn = motion.loc["straight |r| < 1 °/s"], motion.loc["turning |r| ≥ 3 °/s"]
-    assert "gentle curve 1–3 °/s" not in motion.index  # bins without samples are left out
+    straight, turn = motion.loc["straight R > 1000 m"], motion.loc["turning R ≤ 250 m"]
+    assert "curve R 250–1000 m" not in motion.index  # bins without samples are left out
     assert (straight["n_samples"], straight["n_trucks"], turn["n_samples"], turn["n_trucks"]) == (40, 2, 20, 1)
     assert straight["imm.slope_rmse_deg"] == pytest.approx(0.5, rel=1e-9)
     assert straight["imm.slope_bias_deg"] == pytest.approx(0.25, rel=1e-9)  # (30·0.5 − 10·0.5) / 40
@@ -116,7 +126,7 @@ def test_constant_error_per_motion_bin_gives_that_rmse_and_the_mode_mean():
 
 @pytest.fixture(scope="session")
 def tiny_table(tiny_run) -> pd.DataFrame:
-    return run_conditions(tiny_run)[0]
+    return score_run(tiny_run).conditions
 
 
 def test_each_family_partitions_the_scored_samples_and_pools_to_one_rmse(tiny_run, tiny_table):
@@ -147,19 +157,38 @@ def test_fault_bin_rmse_equals_a_recomputation_from_the_raw_steps(tiny_run, tiny
     assert faults.loc["clean", "imm_ckf.p_kinematic_mean"] == pytest.approx(p[~active].mean())
 
 
-def test_run_conditions_writes_the_table_as_csv(tiny_run, tiny_table, tmp_path):
-    written = pd.read_csv(tiny_run / "conditions.csv")
-    pd.testing.assert_frame_equal(written, tiny_table, check_dtype=False)
-    table, path = run_conditions(tiny_run, ["imm_ckf"], tmp_path / "sub" / "c.csv")
-    assert path.is_file() and [c for c in table.columns if "." in c] == [
-        "imm_ckf.slope_rmse_deg", "imm_ckf.slope_bias_deg", "imm_ckf.p_kinematic_mean"]
-    text = format_condition_table(table)
+def test_the_pooled_table_carries_fleet_intervals_of_the_per_truck_rmse(tiny_run, tiny_table):
+    scores = score_run(tiny_run, ["imm_ckf", "mffrls"])
+    per_truck = scores.truck_conditions
+    table = scores.conditions.set_index(["condition", "bin"])
+    assert [c for c in scores.conditions.columns if "." in c] == [
+        "imm_ckf.slope_rmse_deg", "imm_ckf.slope_bias_deg", "mffrls.mass_rmse_pct", "mffrls.mass_bias_pct",
+        "imm_ckf.p_kinematic_mean", "imm_ckf.slope_truck_rmse_deg", "imm_ckf.slope_truck_rmse_deg_ci_low",
+        "imm_ckf.slope_truck_rmse_deg_ci_high", "mffrls.mass_truck_rmse_pct", "mffrls.mass_truck_rmse_pct_ci_low",
+        "mffrls.mass_truck_rmse_pct_ci_high"]
+    for (family, label), row in table.iterrows():
+        trucks = per_truck[(per_truck["condition"] == family) & (per_truck["label"] == label)
+                           & (per_truck["n_samples"] >= 10)]
+        slope, mass = trucks[trucks["estimator"] == "imm_ckf"], trucks[trucks["estimator"] == "mffrls"]
+        assert row["imm_ckf.slope_truck_rmse_deg"] == pytest.approx(slope["rmse"].mean(), nan_ok=True)
+        assert row["mffrls.mass_truck_rmse_pct"] == pytest.approx(mass["rmse_pct"].mean(), nan_ok=True)
+        if len(slope):
+            assert row["imm_ckf.slope_truck_rmse_deg_ci_low"] <= row["imm_ckf.slope_truck_rmse_deg"] \
+                <= row["imm_ckf.slope_truck_rmse_deg_ci_high"]
+    pd.testing.assert_frame_equal(tiny_table[scores.conditions.columns[:4]], scores.conditions.iloc[:, :4])
+    text = format_condition_table(scores.conditions)
     assert "turning" in text and "imm_ckf.p_kinematic_mean" in text and "slope_bias" not in text
+    assert "imm_ckf.slope_deg" in text and "CI" in text.splitlines()[0]
 
 
-def test_cli_conditions_prints_and_names_an_unknown_estimator(tiny_run, tmp_path, capsys):
-    out = tmp_path / "c.csv"
+def test_cli_conditions_writes_the_score_files_and_names_an_unknown_estimator(tiny_run, tmp_path, capsys):
+    out = tmp_path / "scores"
     assert main(["conditions", str(tiny_run), "--estimators", "mffrls", "--out", str(out)]) == 0
-    assert "mffrls.mass_rmse_pct" in capsys.readouterr().out and out.is_file()
+    printed = capsys.readouterr().out
+    assert "mffrls.mass_pct" in printed and "wrote" in printed
+    written = pd.read_csv(out / "conditions.csv")
+    assert list(written.columns[:6]) == ["condition", "bin", "n_samples", "n_trucks", "mffrls.mass_rmse_pct",
+                                         "mffrls.mass_bias_pct"]
+    assert (out / "fleet_scores.csv").is_file() and (out / "condition_scores.parquet").is_file()
     assert main(["conditions", str(tiny_run), "--estimators", "imm"]) == 2
     assert "unknown estimator(s) 'imm'; the run has: ffrls" in capsys.readouterr().err
