@@ -18,6 +18,25 @@ and IMM-CKF against each single-model CKF (the paper's claim: about 3 %
 better than the better single filter).  Each truck of a run carries one load,
 so a row's RMSE is that truck's ``rmse`` of :mod:`analysis.summary`: kg for
 mass, degrees for slope, after the experiment's scoring warm-up.
+
+Files of :func:`run_paper` (beside the batch's run directories):
+
+* ``paper_tables.csv`` -- the long table of :func:`long_table`: one row per
+  (table, sensors, load, estimator) with the columns :data:`LONG_COLUMNS`
+  (``table``, ``load_kg``, ``estimator``, ``rmse``, ``paper_rmse``, ``unit``)
+  first, then :data:`EXTRA_COLUMNS` (``sensors``, ``case``, ``truck_id``,
+  ``run_id``).  Every case runs with both sensor settings, so a
+  (table, load, estimator) has two rows; the ``paperlike`` one is the
+  paper's condition.  ``paper_rmse`` is empty where the paper gives no
+  number (the bench's extra variants, the straight-grade case).
+* ``paper_tables.md`` -- the tables shaped like the paper's (rows loads,
+  the bench's RMSE beside the published one, ratios).
+* ``figures/fig<NN>_*.png`` -- the counterparts of the paper's figures
+  (:data:`PAPER_FIGURES`, drawn by :mod:`analysis.paper_figures` from the
+  paper-like runs).
+* ``paper_report.md`` -- :mod:`runner.paper_report`: each table against the
+  paper, where and why they differ (from :mod:`analysis.paper_diagnostics`),
+  and the figures.
 """
 
 from __future__ import annotations
@@ -29,8 +48,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.paper_diagnostics import mass_diagnostics, slope_diagnostics
+from analysis.paper_figures import mass_figure, mode_figure, slope_figure, truck_with_load
 from runner.atomic import write_text_atomic
 from runner.batch import plan_batch, run_batch
+from runner.paper_report import report_markdown
+from sumo_net.files import write_csv_atomic
 
 #: Liu 2025, Table 3: mass RMSE (kg) under micro-acceleration, by load (kg).
 PAPER_TABLE_3 = {
@@ -73,6 +96,8 @@ class PaperCase:
     ----------
     case : str
         Experiment files ``paper_<case>_<sensors>.toml``.
+    table : str
+        The paper's table (or section) it is compared with, the ``table`` value of ``paper_tables.csv``.
     title : str
         The paper's table (or section) and condition.
     quantity : {"mass", "slope"}
@@ -86,6 +111,7 @@ class PaperCase:
     """
 
     case: str
+    table: str
     title: str
     quantity: str
     unit: str
@@ -96,14 +122,107 @@ class PaperCase:
 
 #: The paper's cases on this bench.
 PAPER_CASES = (
-    PaperCase("mass_micro", "Table 3: mass RMSE, micro-acceleration (no shift)", "mass", "kg",
+    PaperCase("mass_micro", "Table 3", "Table 3: mass RMSE, micro-acceleration (no shift)", "mass", "kg",
               _MASS, _MASS_RATIOS, PAPER_TABLE_3),
-    PaperCase("mass_normal", "Table 4: mass RMSE, normal acceleration and deceleration (shifts)", "mass", "kg",
-              _MASS, _MASS_RATIOS, PAPER_TABLE_4),
-    PaperCase("slope_straight", "Section 5.2.2: slope RMSE, straight longitudinal grades (no table)", "slope",
-              "deg", _SLOPE, _SLOPE_RATIOS, None),
-    PaperCase("slope_coupled", "Table 5: slope RMSE, complex coupled road (Fig. 14)", "slope", "deg",
+    PaperCase("mass_normal", "Table 4", "Table 4: mass RMSE, normal acceleration and deceleration (shifts)",
+              "mass", "kg", _MASS, _MASS_RATIOS, PAPER_TABLE_4),
+    PaperCase("slope_straight", "Sec. 5.2.2", "Sec. 5.2.2: slope RMSE, straight longitudinal grades (no table)",
+              "slope", "deg", _SLOPE, _SLOPE_RATIOS, None),
+    PaperCase("slope_coupled", "Table 5", "Table 5: slope RMSE, complex coupled road (Fig. 14)", "slope", "deg",
               _SLOPE, _SLOPE_RATIOS, PAPER_TABLE_5),
+)
+
+#: Columns of ``paper_tables.csv`` (the issue's contract), in this order, then :data:`EXTRA_COLUMNS`.
+LONG_COLUMNS = ("table", "load_kg", "estimator", "rmse", "paper_rmse", "unit")
+EXTRA_COLUMNS = ("sensors", "case", "truck_id", "run_id")
+#: The sensor setting the figures are drawn from (the paper's near-perfect TruckSim signals).
+FIGURE_SENSORS = "paperlike"
+
+
+@dataclass(frozen=True)
+class PaperFigure:
+    """The bench's counterpart of one of the paper's figures.
+
+    Attributes
+    ----------
+    file : str
+        PNG name under ``figures/``.
+    number : int or None
+        The paper's figure number (None: a bench figure without counterpart).
+    caption : str
+        The paper's caption (or what the figure shows).
+    case : str
+        The :class:`PaperCase` whose :data:`FIGURE_SENSORS` run it is drawn from.
+    load_kg : float
+        The truck drawn.
+    kind : {"mass", "slope", "modes"}
+        :func:`analysis.paper_figures.mass_figure`, ``slope_figure`` or ``mode_figure``.
+    panels : tuple of (str, tuple of str)
+        (heading, variants) per panel (mass and modes: one panel; its heading is unused).
+    differs : str
+        What the bench's figure does differently from the paper's.
+    """
+
+    file: str
+    number: int | None
+    caption: str
+    case: str
+    load_kg: float
+    kind: str
+    panels: tuple[tuple[str, tuple[str, ...]], ...]
+    differs: str
+
+
+_PAPER_PARAMETERS = "the paper's parameters"
+_TUNED = "tuned for 10 Hz (estimators/tuned.py)"
+_TURNING_ROAD = ("The paper draws Figs. 10-13 on a road of continuous turning up- and downhill; the bench has no "
+                 "such road of its own and draws them from the coupled road (its turns are the unshaded "
+                 "stretches). The bottom panel is the wheel angle (the paper's Fig. {angle}). ")
+_MASS_FIGURE = ("The bench marks the outliers it injected (dotted) and the gear shifts (grey); its estimators start "
+                "from a 20 t prior, so the first seconds are off the axis.")
+
+#: The paper's figures with estimates over time and the bench's counterparts.
+PAPER_FIGURES = (
+    PaperFigure("fig06_mass_micro_0kg.png", 6, "Mass estimation data for an unloaded vehicle under "
+                "micro-acceleration conditions.", "mass_micro", 0.0, "mass", (("", ("ffrls", "mffrls")),),
+                _MASS_FIGURE),
+    PaperFigure("fig07_mass_micro_5000kg.png", 7, "Mass estimation data for a loaded vehicle under "
+                "micro-acceleration conditions.", "mass_micro", 5000.0, "mass", (("", ("ffrls", "mffrls")),),
+                _MASS_FIGURE),
+    PaperFigure("fig08_mass_normal_0kg.png", 8, "Mass estimation results for the unloaded vehicle under normal "
+                "acceleration and deceleration conditions.", "mass_normal", 0.0, "mass",
+                (("", ("ffrls", "mffrls")),), _MASS_FIGURE),
+    PaperFigure("fig09_mass_normal_5000kg.png", 9, "Mass estimation results for the loaded vehicle under normal "
+                "acceleration and deceleration conditions.", "mass_normal", 5000.0, "mass",
+                (("", ("ffrls", "mffrls")),), _MASS_FIGURE),
+    PaperFigure("fig11_slope_turning_0kg.png", 11, "Results of slope estimation under no load conditions.",
+                "slope_coupled", 0.0, "slope",
+                ((_PAPER_PARAMETERS, ("ckf_kinematic", "ckf_dynamic", "ekf_kinematic", "ekf_dynamic")),
+                 (_TUNED, ("ckf_kinematic_tuned", "ckf_dynamic_tuned", "ekf_kinematic_tuned", "ekf_dynamic_tuned"))),
+                _TURNING_ROAD.format(angle=10) + "The lower slope panel adds the same filters tuned for 10 Hz."),
+    PaperFigure("fig13_slope_turning_5000kg.png", 13, "Results of slope estimation under load conditions.",
+                "slope_coupled", 5000.0, "slope",
+                ((_PAPER_PARAMETERS, ("ckf_kinematic", "ckf_dynamic", "ekf_kinematic", "ekf_dynamic")),
+                 (_TUNED, ("ckf_kinematic_tuned", "ckf_dynamic_tuned", "ekf_kinematic_tuned", "ekf_dynamic_tuned"))),
+                _TURNING_ROAD.format(angle=12) + "The lower slope panel adds the same filters tuned for 10 Hz."),
+    PaperFigure("fig15_slope_coupled_0kg.png", 15, "Results of slope estimation.", "slope_coupled", 0.0, "slope",
+                ((_PAPER_PARAMETERS, ("ckf_kinematic", "ckf_dynamic", "imm_ckf")),
+                 (_TUNED, ("ckf_kinematic_tuned", "ckf_dynamic_tuned", "imm_ckf_tuned"))),
+                "The paper's straight stretches are at 25-30, 50-54, 76-80 and 100-106 s of its road; the bench's "
+                "coupled road has its own (shaded green, |r| < 1 °/s). The paper does not state the load of "
+                "Fig. 15; the bench shows the unloaded truck. The bottom panel is the wheel angle (the paper's "
+                "Fig. 14)."),
+    PaperFigure("fig16_mode_probabilities_0kg.png", 16, "Model probability calculated by the IMM algorithm.",
+                "slope_coupled", 0.0, "modes", (("", ("imm_ckf", "imm_ckf_tuned")),),
+                "Shown for the IMM with the paper's parameters and for the tuned one; the straight stretches "
+                "(where the paper's kinematic model wins) are shaded green."),
+    PaperFigure("fig90_slope_straight_0kg.png", None, "Slope estimation on the straight grades (the bench's "
+                "straight-grade case).",
+                "slope_straight", 0.0, "slope",
+                ((_PAPER_PARAMETERS, ("ckf_kinematic", "ckf_dynamic", "imm_ckf")),
+                 (_TUNED, ("ckf_kinematic_tuned", "ckf_dynamic_tuned", "imm_ckf_tuned"))),
+                "The straight 4 %, −3 %, 5 %, −2 % grades of runner/experiments/roads_paper.toml, where the "
+                "kinematic model has no turn error."),
 )
 
 
@@ -213,22 +332,91 @@ def tables_markdown(tables: dict[str, pd.DataFrame]) -> str:
     return "\n".join(lines)
 
 
-def tables_frame(tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
-    """All tables in one frame: a ``table`` column, then sensors, load_kg and the union of columns."""
-    return pd.concat([t.reset_index().assign(table=title) for title, t in tables.items()], ignore_index=True)[
-        ["table", "sensors", "load_kg"]
-        + list(dict.fromkeys(c for t in tables.values() for c in t.columns))
-    ]
+def long_table(summary: pd.DataFrame, cases: tuple[PaperCase, ...] = PAPER_CASES) -> pd.DataFrame:
+    """The bench's RMSE beside the paper's, one row per (table, sensors, load, estimator).
+
+    Parameters
+    ----------
+    summary : DataFrame
+        Summary rows of the cases' runs (as :func:`case_table`).
+    cases : tuple of PaperCase
+
+    Returns
+    -------
+    DataFrame
+        Columns :data:`LONG_COLUMNS` then :data:`EXTRA_COLUMNS`; rows in
+        table order, then sensors (:data:`SENSOR_SETTINGS`), load and the
+        case's estimator order.  ``rmse`` is the truck's summary ``rmse``
+        (NaN for an estimator the run lacks), ``paper_rmse`` the published
+        value or NaN.
+
+    Raises
+    ------
+    ValueError
+        As :func:`case_table`.
+    """
+    summary = summary.reset_index(drop=True)
+    parts = []
+    for case in cases:
+        table = case_table(summary, case)
+        names = {experiment_name(case.case, s): s for s in SENSOR_SETTINGS}
+        experiment = summary["run_id"].str.rsplit("-", n=1).str[0]
+        trucks = (summary[experiment.isin(names)].assign(sensors=experiment.map(names))
+                  .drop_duplicates(["sensors", "load_kg"]).set_index(["sensors", "load_kg"])[["truck_id", "run_id"]])
+        for (sensors, load), row in table.iterrows():
+            for estimator in case.estimators:
+                parts.append({"table": case.table, "load_kg": load, "estimator": estimator,
+                              "rmse": row[estimator], "paper_rmse": _paper_value(case, load, estimator),
+                              "unit": case.unit, "sensors": sensors, "case": case.case,
+                              "truck_id": trucks.loc[(sensors, load), "truck_id"],
+                              "run_id": trucks.loc[(sensors, load), "run_id"]})
+    return pd.DataFrame(parts, columns=list(LONG_COLUMNS + EXTRA_COLUMNS))
+
+
+def draw_figures(run_dirs: dict[str, Path], out_dir: Path,
+                 figures: tuple[PaperFigure, ...] = PAPER_FIGURES) -> dict[str, Path]:
+    """Draw the figures whose case has a :data:`FIGURE_SENSORS` run in ``run_dirs`` ({case: run dir}).
+
+    Returns
+    -------
+    dict
+        {figure file: written path}, in :data:`PAPER_FIGURES` order.
+    """
+    written = {}
+    for figure in figures:
+        if figure.case not in run_dirs:
+            continue
+        run_dir, path = run_dirs[figure.case], Path(out_dir) / figure.file
+        truck_id = truck_with_load(run_dir, figure.load_kg)
+        reference = f"Fig. {figure.number} on the bench" if figure.number is not None else "Bench figure"
+        title = f"{reference}: case {figure.case}, {figure.load_kg:.0f} kg load, {FIGURE_SENSORS} sensors"
+        variants = list(figure.panels[0][1])
+        if figure.kind == "mass":
+            written[figure.file] = mass_figure(run_dir, truck_id, variants, title, path)
+        elif figure.kind == "modes":
+            written[figure.file] = mode_figure(run_dir, truck_id, variants, title, path)
+        else:
+            panels = [(heading, list(names)) for heading, names in figure.panels]
+            written[figure.file] = slope_figure(run_dir, truck_id, panels, title, path)
+    return written
+
+
+def case_diagnostics(case: PaperCase, run_dir: Path) -> pd.DataFrame:
+    """:func:`analysis.paper_diagnostics.mass_diagnostics` (mass) or ``slope_diagnostics`` of a case's run."""
+    if case.quantity == "mass":
+        return mass_diagnostics(run_dir, [e for e in case.estimators if e in ("ffrls", "mffrls")])
+    return slope_diagnostics(run_dir, list(case.estimators))
 
 
 def run_paper(out_dir: str | Path, workers: int = 2, cases: tuple[PaperCase, ...] = PAPER_CASES) -> pd.DataFrame:
-    """Run the paper's experiments (runs already complete are kept) and write their tables.
+    """Run the paper's experiments (runs already complete are kept) and write tables, figures and report.
 
     Parameters
     ----------
     out_dir : path
         Batch directory: one run directory per experiment, the pooled
-        ``summary.parquet``, ``paper_tables.csv`` and ``paper_tables.md``.
+        ``summary.parquet``, ``paper_tables.csv``, ``paper_tables.md``,
+        ``figures/`` and ``paper_report.md`` (module docstring).
     workers : int
         Worker processes (one SUMO each).
     cases : tuple of PaperCase
@@ -237,12 +425,19 @@ def run_paper(out_dir: str | Path, workers: int = 2, cases: tuple[PaperCase, ...
     Returns
     -------
     DataFrame
-        :func:`tables_frame` of the tables, as written to ``paper_tables.csv``.
+        :func:`long_table`, as written to ``paper_tables.csv``.
     """
     out_dir = Path(out_dir)
-    summary = run_batch(plan_batch([str(p) for p in experiment_paths(cases)], None, out_dir), out_dir, workers=workers)
-    tables = paper_tables(summary, cases)
-    frame = tables_frame(tables)
-    write_text_atomic(out_dir / "paper_tables.csv", frame.to_csv(index=False))
-    write_text_atomic(out_dir / "paper_tables.md", tables_markdown(tables))
+    items = plan_batch([str(p) for p in experiment_paths(cases)], None, out_dir)
+    summary = run_batch(items, out_dir, workers=workers)
+    run_dirs = {item.run_dir.name.rsplit("-seed", 1)[0]: item.run_dir for item in items}
+    frame = long_table(summary, cases)
+    write_csv_atomic(frame, out_dir / "paper_tables.csv")
+    write_text_atomic(out_dir / "paper_tables.md", tables_markdown(paper_tables(summary, cases)))
+    figure_runs = {c.case: run_dirs[experiment_name(c.case, FIGURE_SENSORS)] for c in cases}
+    figures = draw_figures(figure_runs, out_dir / "figures")
+    diagnostics = {(c.case, s): case_diagnostics(c, run_dirs[experiment_name(c.case, s)])
+                   for c in cases for s in SENSOR_SETTINGS}
+    shown = [f for f in PAPER_FIGURES if f.file in figures]
+    write_text_atomic(out_dir / "paper_report.md", report_markdown(frame, cases, diagnostics, shown, "figures"))
     return frame

@@ -9,14 +9,22 @@ import pytest
 from analysis.runs import read_steps
 from runner.cli import main
 from runner.experiment import load_experiment
-from runner.paper import (PAPER_CASES, PAPER_TABLE_3, PAPER_TABLE_4, PAPER_TABLE_5, SENSOR_SETTINGS, case_table,
-                          experiment_name, experiment_paths, paper_tables, run_paper, select_cases, tables_frame,
-                          tables_markdown)
+from runner.paper import (EXTRA_COLUMNS, LONG_COLUMNS, PAPER_CASES, PAPER_FIGURES, PAPER_TABLE_3, PAPER_TABLE_4,
+                          PAPER_TABLE_5, SENSOR_SETTINGS, case_table, experiment_name, experiment_paths, long_table,
+                          paper_tables, run_paper, select_cases, tables_markdown)
+from runner.paper_report import differences, report_markdown
 from runner.sensors import SensorConfig
 from sumo_net.spec import NetworkSpec
 from sumo_net.trucks import RIGID_6T
 
 PAPER_LOADS = (0.0, 3000.0, 5000.0)
+#: The issue's text, typed in: the paper's published RMSEs (Tables 3-5), per load 0 / 3000 / 5000 kg.
+ISSUE_NUMBERS = {
+    ("Table 3", "ffrls"): (269.72, 222.12, 259.16), ("Table 3", "mffrls"): (167.34, 175.37, 169.75),
+    ("Table 4", "ffrls"): (269.72, 390.11, 406.57), ("Table 4", "mffrls"): (159.28, 311.78, 345.67),
+    ("Table 5", "ckf_dynamic"): (0.331, 0.348, 0.309), ("Table 5", "ckf_kinematic"): (2.547, 2.387, 2.648),
+    ("Table 5", "imm_ckf"): (0.328, 0.331, 0.301),
+}
 CASES = {c.case: c for c in PAPER_CASES}
 #: Paper-parameter variants each kind of case must hold (their params are the registry defaults).
 PAPER_VARIANTS = {"mass": {"ffrls", "mffrls"},
@@ -140,29 +148,88 @@ def test_two_trucks_with_one_load_are_refused():
         case_table(summary, CASES["mass_normal"])
 
 
-def test_markdown_and_frame_hold_every_table():
-    rmse = {(s, load, "ffrls"): 300.0 for s in SENSOR_SETTINGS for load in PAPER_LOADS}
-    tables = paper_tables(_synthetic_summary("mass_normal", "mass", rmse), select_cases(["mass_normal"]))
-    frame = tables_frame(tables)
-    assert frame["table"].unique().tolist() == [CASES["mass_normal"].title]
-    assert frame["ffrls (paper)"].tolist() == [PAPER_TABLE_4[load]["ffrls"] for load in PAPER_LOADS] * 2
+def _all_cases_summary(rmse_of) -> pd.DataFrame:
+    """A synthetic summary of every case, sensor setting, load and estimator, RMSE ``rmse_of(case, e, load)``."""
+    return pd.concat([_synthetic_summary(c.case, c.quantity, {(s, load, e): rmse_of(c, e, load)
+                                                               for s in SENSOR_SETTINGS for load in PAPER_LOADS
+                                                               for e in c.estimators}) for c in PAPER_CASES])
+
+
+def test_long_table_has_the_contract_columns_and_the_issues_numbers():
+    frame = long_table(_all_cases_summary(lambda c, e, load: 1.0 + load / 1e4))
+    assert list(frame.columns[:6]) == ["table", "load_kg", "estimator", "rmse", "paper_rmse", "unit"]
+    assert tuple(frame.columns) == LONG_COLUMNS + EXTRA_COLUMNS
+    assert list(dict.fromkeys(frame["table"])) == ["Table 3", "Table 4", "Sec. 5.2.2", "Table 5"]
+    published = frame[frame["paper_rmse"].notna()]
+    for sensors in SENSOR_SETTINGS:
+        rows = published[published["sensors"] == sensors]
+        found = {key: tuple(g.sort_values("load_kg")["paper_rmse"]) for key, g in rows.groupby(["table", "estimator"])}
+        assert found == ISSUE_NUMBERS  # all 24 published values, and nothing else carries one
+    assert frame.loc[frame["estimator"].isin(["mffrls_offset", "rls_mf", "imm_ckf_tuned"]), "paper_rmse"].isna().all()
+    assert frame.loc[frame["table"] == "Sec. 5.2.2", "paper_rmse"].isna().all()
+    assert set(frame.loc[frame["table"].isin(["Table 3", "Table 4"]), "unit"]) == {"kg"}
+    assert set(frame.loc[frame["table"].isin(["Table 5", "Sec. 5.2.2"]), "unit"]) == {"deg"}
+    assert frame["rmse"].tolist() == pytest.approx([1.0 + load / 1e4 for load in frame["load_kg"]])
+    # One row per (table, sensors, load, estimator).
+    assert not frame.duplicated(["table", "sensors", "load_kg", "estimator"]).any()
+    assert len(frame) == sum(len(c.estimators) for c in PAPER_CASES) * len(SENSOR_SETTINGS) * len(PAPER_LOADS)
+
+
+def test_differences_name_far_values_and_reversed_rankings():
+    # Bench: MFFRLS 10 % above the paper, FFRLS at a tenth of it (so FFRLS ranks first: reversed).
+    def rmse(case, estimator, load):
+        paper = (case.paper or {}).get(load, {}).get(estimator, 1.0)
+        return 1.1 * paper if estimator == "mffrls" else 0.1 * paper
+
+    frame = long_table(_all_cases_summary(rmse), select_cases(["mass_micro"]))
+    text = differences(frame)
+    assert any(t.startswith("FFRLS differs by more than 25 % at 0 kg: 27 against 270 kg (-90 %)") for t in text)
+    assert any(t.startswith("MFFRLS is within 25 % of the paper at every load (+10 %, +10 %, +10 %)") for t in text)
+    assert sum(t.startswith("Ranking reversed at") for t in text) == 3
+
+
+def test_markdown_holds_every_table():
+    tables = paper_tables(_all_cases_summary(lambda c, e, load: 300.0))
     text = tables_markdown(tables)
-    assert f"## {CASES['mass_normal'].title}" in text
-    assert "| paperlike | 3000 | 300 | 390 |" in text
+    assert all(f"## {c.title}" in text for c in PAPER_CASES)
+    assert "| paperlike | 3000 | 300 | 222 | 300 | 175 |" in text
 
 
-def test_micro_acceleration_case_runs_and_tabulates(tmp_path, capsys):
+def test_figures_cover_the_papers_figures():
+    numbers = [f.number for f in PAPER_FIGURES if f.number is not None]
+    assert numbers == [6, 7, 8, 9, 11, 13, 15, 16]
+    cases = {c.case: c for c in PAPER_CASES}
+    for figure in PAPER_FIGURES:
+        assert figure.file.startswith(f"fig{figure.number or 90:02d}_") and figure.file.endswith(".png")
+        assert {v for _h, names in figure.panels for v in names} <= set(cases[figure.case].estimators)
+    # Figs. 6/8 unloaded, 7/9 loaded with 5000 kg (the paper's Table 2).
+    assert {f.number: f.load_kg for f in PAPER_FIGURES if f.kind == "mass"} == {6: 0.0, 7: 5000.0, 8: 0.0, 9: 5000.0}
+
+
+def test_micro_acceleration_case_runs_tabulates_draws_and_reports(tmp_path, capsys):
     """One real case (two SUMO runs) through ``massgrade paper``; rerunning it reuses the runs."""
     out = tmp_path / "paper"
     assert main(["paper", "--out", str(out), "--cases", "mass_micro"]) == 0
     assert "## Table 3" in capsys.readouterr().out
     written = pd.read_csv(out / "paper_tables.csv")
-    assert len(written) == 6 and set(written["sensors"]) == set(SENSOR_SETTINGS)
+    assert tuple(written.columns) == LONG_COLUMNS + EXTRA_COLUMNS
+    assert len(written) == len(SENSOR_SETTINGS) * len(PAPER_LOADS) * len(CASES["mass_micro"].estimators)
+    assert set(written["table"]) == {"Table 3"} and set(written["sensors"]) == set(SENSOR_SETTINGS)
+
+    # Every rmse is the run's own summary value for that truck.
+    for sensors in SENSOR_SETTINGS:
+        run_dir = out / f"{experiment_name('mass_micro', sensors)}-seed1"
+        summary = pd.read_parquet(run_dir / "summary.parquet").query("quantity == 'mass'")
+        merged = written[written["sensors"] == sensors].merge(summary, on=["truck_id", "estimator"],
+                                                               suffixes=("", "_run"))
+        assert len(merged) == len(PAPER_LOADS) * len(CASES["mass_micro"].estimators)
+        np.testing.assert_allclose(merged["rmse"], merged["rmse_run"], rtol=1e-9)
+        np.testing.assert_array_equal(merged["load_kg"], merged["load_kg_run"])
 
     run_dir = out / f"{experiment_name('mass_micro', 'paperlike')}-seed1"
     trucks = pd.read_parquet(run_dir / "trucks.parquet").set_index("truck_id")
     steps = read_steps(run_dir, ["t_s", "truck_id", "true.gear", "true.accel_mps2", "true.mass_kg", "mffrls.mass_kg"])
-    row = written[(written["sensors"] == "paperlike")].set_index("load_kg")
+    row = written[(written["sensors"] == "paperlike") & (written["estimator"] == "mffrls")].set_index("load_kg")
     for truck_id, truck in steps.groupby("truck_id"):
         scored = truck[truck["t_s"] - truck["t_s"].min() >= 10.0]
         # The paper's micro-acceleration: speeding up gently, no gear shift.
@@ -170,8 +237,17 @@ def test_micro_acceleration_case_runs_and_tabulates(tmp_path, capsys):
         assert 0.0 < scored["true.accel_mps2"].max() <= 0.06 + 1e-9
         # The table's RMSE is the truck's RMSE recomputed from its raw steps.
         error = scored["mffrls.mass_kg"] - scored["true.mass_kg"]
-        assert row.loc[trucks.loc[truck_id, "load_kg"], "mffrls"] == pytest.approx(np.sqrt(np.mean(error**2)))
+        assert row.loc[trucks.loc[truck_id, "load_kg"], "rmse"] == pytest.approx(np.sqrt(np.mean(error**2)))
+
+    # The figures of the case (Figs. 6 and 7) and the report with its table, reasons and figure links.
+    drawn = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert drawn == [f.file for f in PAPER_FIGURES if f.case == "mass_micro"]
+    report = (out / "paper_report.md").read_text()
+    assert f"## {CASES['mass_micro'].title}" in report and "## Table 4" not in report
+    assert "| 5000 | MFFRLS | 170 |" in report and "**Why (measured on the bench's runs).**" in report
+    assert all(f"](figures/{name})" in report for name in drawn)
+
     stamp = (run_dir / "summary.parquet").stat().st_mtime_ns
     again = run_paper(out, cases=select_cases(["mass_micro"]))
     assert (run_dir / "summary.parquet").stat().st_mtime_ns == stamp
-    pd.testing.assert_frame_equal(again, written, check_dtype=False)
+    pd.testing.assert_frame_equal(again.reset_index(drop=True), written, check_dtype=False)
