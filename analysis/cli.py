@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from analysis import cli_compare, cli_conditions, cli_map, cli_report
+from analysis import cli_compare, cli_conditions, cli_map, cli_report, cli_scores
 
 #: Modules whose ``register`` adds an analysis subcommand, in the order of ``massgrade --help``.
-COMMAND_MODULES = (cli_map, cli_conditions, cli_compare, cli_report)
+COMMAND_MODULES = (cli_map, cli_conditions, cli_scores, cli_compare, cli_report)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

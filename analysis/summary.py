@@ -300,9 +300,9 @@ def fleet_table(summary: pd.DataFrame, n_resamples: int = N_RESAMPLES, seed: int
 
 
 def format_interval(mean: float, low: float, high: float) -> str:
-    """A mean with its interval as printed: ``0.433 [0.412, 0.461]`` ("—" when the mean is not finite)."""
+    """A mean with its interval, three significant digits: ``0.433 [0.412, 0.461]`` ("—" when the mean is not finite)."""
     return format_number(mean) if not np.isfinite(mean) else (
-        f"{format_number(mean)} [{format_number(low)}, {format_number(high)}]")
+        f"{format_number(mean, 3)} [{format_number(low, 3)}, {format_number(high, 3)}]")
 
 
 def format_fleet_table(table: pd.DataFrame, tolerance: float = 0.05) -> str:
@@ -315,7 +315,7 @@ def format_fleet_table(table: pd.DataFrame, tolerance: float = 0.05) -> str:
         mean, low, high = (table[column + tail].to_numpy(dtype=float) for tail in ("", "_ci_low", "_ci_high"))
         shown[column] = [format_interval(*cell) for cell in zip(mean, low, high)]
     shown[f"converged_{tolerance:.0%}"] = table["converged_5pct"].map(format_number)
-    shown["gated"] = table["gated_share"].map(format_number)
+    shown["gated"] = table["gated_share"].map(lambda x: format_number(x, 3))
     order = ["kind", "trucks", "mass_rmse_kg", "mass_rmse_pct", "t_conv_5pct_s", f"converged_{tolerance:.0%}",
              "slope_rmse_deg", "gated"]
     return "\n".join([
