@@ -10,9 +10,13 @@ interval over the whole run::
         </interval>
     </meandata>
 
-``sumo-gui -n NET --edgedata-files FILE`` loads it; in the view settings,
-*Streets → Color: color by edgeData* with the attribute name picks the
-metric (https://sumo.dlr.de/docs/sumo-gui.html#visualizing_edge-related_data).
+``sumo-gui -n NET --edgedata-files FILE`` loads it, every attribute
+becomes selectable in the street visualisation settings: set the street
+colouring to *color by edgeData*, pick the attribute, step the simulation
+once (edgeData shows from its interval's begin on) and press *Recalibrate
+Rainbow* to span the attribute's range; edges without the attribute get the
+scheme's 'No Data' colour (SUMO user documentation, sumo-gui, "Visualizing
+edge-related data": https://sumo.dlr.de/docs/sumo-gui.html#visualizing_edge-related_data).
 Attribute names are the per-edge table's column names with every character
 other than a letter, digit or underscore replaced by ``_``
 (``imm_ckf.slope_rmse_deg`` → ``imm_ckf_slope_rmse_deg``); a metric that is

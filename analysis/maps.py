@@ -217,7 +217,7 @@ def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, 
                   quantity: str, metric: str, run_id: str, out: Path) -> list[Path]:
     kind, words = METRICS[metric]
     unit = ERROR_UNITS[quantity][0]
-    label = f"{quantity} {words} [{unit}]" if kind != "count" else f"{words} per edge"
+    label = f"{quantity} {words} [{unit}]" if kind != "count" else words
     shapes = NetworkShapes.read(scenario.net_file)
     ends = {route: (rows["edge_id"].iloc[0], rows["edge_id"].iloc[-1]) for route, rows in edges.groupby("route", sort=False)}
     stem = f"network_{quantity}_{metric}"
@@ -307,13 +307,13 @@ def run_map(
     slope_estimators = [v for v, qs in scored.variants.items() if "slope" in qs]
     for route in chosen_routes:
         on_route = (steps["route"] == route).to_numpy()
+        route_steps, route_s = steps[on_route], s[on_route]
         route_truth = truth[truth["route"] == route]
         if slope_estimators:
-            bands = {v: segment_slope_bands(steps[on_route], s[on_route], f"{v}.slope_rad", segment_m)
-                     for v in slope_estimators}
+            bands = {v: segment_slope_bands(route_steps, route_s, f"{v}.slope_rad", segment_m) for v in slope_estimators}
             written.append(plot_elevation(route, route_truth, bands, segment_m, out / f"elevation_{route}.png"))
         width = bin_m if bin_m is not None else np.ptp(route_truth["s_m"].to_numpy()) / PROFILE_BINS
-        profiles = {v: distance_profile(s[on_route], steps[error_column(v, quantity)].to_numpy()[on_route], width)
+        profiles = {v: distance_profile(route_s, route_steps[error_column(v, quantity)].to_numpy(), width)
                     for v in plotted}
         written.append(plot_along(route, route_truth, edges.loc[edges["route"] == route, "s_start_m"].to_numpy(),
                                   profiles, quantity, out / f"along_{route}.png"))
