@@ -15,7 +15,8 @@ This module only assembles; every number comes from the module that owns it:
 * driving conditions — :func:`analysis.conditions.condition_accuracy`, the
   pooled RMSE of the shown variants per condition;
 * maps — :func:`analysis.maps.write_maps` (network, elevation and along-route
-  figures of the shown slope variants, in ``maps/``).
+  figures of the shown slope variants, in ``maps/``; the report shows the
+  network figure with all of them, not its per-variant copies).
 
 Figures are linked by paths relative to the report, so the directory can be
 copied.  A run without scored samples (every truck shorter than the warm-up)
@@ -105,6 +106,22 @@ def condition_table(run_dir: Path, shown: dict[str, list[str]]) -> pd.DataFrame:
     return condition_accuracy(scored.steps, scored.variants)
 
 
+#: Caption of a map figure by the prefix of its file name (:func:`analysis.maps.run_map`), ``{}`` = the rest.
+MAP_CAPTIONS = {
+    "network_": "network: {} per edge, over every truck that drove it",
+    "elevation_": "{}: altitude integrated from the slope estimates, and slope per segment against the road",
+    "along_": "{}: slope error along the route (median and 10–90 % band), designed slope and curvature",
+}
+
+
+def map_caption(stem: str) -> str:
+    """The caption of a map figure from its file stem (the stem itself for an unknown kind)."""
+    for prefix, caption in MAP_CAPTIONS.items():
+        if stem.startswith(prefix):
+            return caption.format(stem[len(prefix):].replace("_", " ") if prefix == "network_" else stem[len(prefix):])
+    return stem
+
+
 def _relative(paths: list[Path], root: Path) -> list[str]:
     return [Path(p).resolve().relative_to(root.resolve()).as_posix() for p in paths]
 
@@ -187,8 +204,10 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
         doc.heading("Maps")
         doc.paragraph(f"Slope accuracy along the roads for {', '.join(shown['slope'])} (`massgrade map`; tables and "
                       "edgeData in `maps/`).")
-        for path in _relative(pngs, out):
-            doc.image(path, Path(path).stem.replace("_", " "))
+        # the network PNG shows every shown variant on one colour scale; its per-variant copies stay in maps/ only
+        combined = [p for p in pngs if not any(p.stem.endswith(f"_{name}") for name in shown["slope"])]
+        for path in _relative(combined, out):
+            doc.image(path, map_caption(Path(path).stem))
     return [*_write(doc, out), *written]
 
 

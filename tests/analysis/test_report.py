@@ -55,6 +55,7 @@ def test_every_figure_link_resolves_relative_to_the_report_also_after_copying(re
     assert {"comparison_slope_rmse.png", "comparison_mass_rmse.png"} <= set(links)
     assert sum(link.startswith("timeseries_") for link in links) in (1, 2)
     assert any(link.startswith("maps/") for link in links)
+    assert "*coupled: slope error along the route" in markdown
     for link in links:
         assert not Path(link).is_absolute() and (copy / link).is_file(), link
     html = (copy / "report.html").read_text()
@@ -133,3 +134,11 @@ def test_format_number(x, text):
 
 def test_format_p():
     assert (format_p(0.01234), format_p(3e-7), format_p(np.nan)) == ("0.0123", "< 1e-6", "—")
+
+
+def test_map_captions_name_the_route_or_the_metric():
+    from analysis.report import map_caption
+
+    assert map_caption("along_mountain_pass").startswith("mountain_pass: slope error along the route")
+    assert map_caption("network_slope_rmse").startswith("network: slope rmse per edge")
+    assert map_caption("something_else") == "something_else"
