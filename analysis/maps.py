@@ -42,8 +42,8 @@ from analysis.elevation import MAX_BANDS, plot_elevation, segment_slope_bands  #
 from analysis.network_plot import NetworkShapes, plot_network  # noqa: E402
 from analysis.runs import chunk_paths, read_json  # noqa: E402
 from analysis.samples import ERROR_UNITS, error_column, metric_column, read_scored  # noqa: E402
-from analysis.segments import (SEGMENT_M, network_edge_accuracy, route_edge_accuracy,  # noqa: E402
-                               segment_accuracy, station_m)
+from analysis.segments import (COUNT_METRICS, SEGMENT_M, network_edge_accuracy,  # noqa: E402
+                               route_edge_accuracy, segment_accuracy, station_m)
 from sumo_net.files import write_atomically, write_csv_atomic  # noqa: E402
 from sumo_net.scenario import Scenario  # noqa: E402
 
@@ -208,7 +208,7 @@ def estimators_of(variants: dict[str, list[str]], quantity: str, source: Path) -
 
 
 def _metric_series(table: pd.DataFrame, variant: str, quantity: str, metric: str) -> pd.Series:
-    column = metric if metric in ("n_samples", "n_trucks") else metric_column(variant, quantity, metric)
+    column = metric if metric in COUNT_METRICS else metric_column(variant, quantity, metric)
     values = table[column].astype(float).where(table["n_samples"] > 0)
     return pd.Series(values.to_numpy(), index=table["edge_id"].to_numpy())
 

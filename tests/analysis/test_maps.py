@@ -152,6 +152,24 @@ def test_sumo_reads_the_edgedata_and_rejects_a_broken_copy(tiny_run, tiny_map, t
     assert rejected.returncode != 0 and "unknown edge 'no_such_" in rejected.stderr
 
 
+def test_stations_put_the_trucks_back_where_sumo_drove_them(tiny_run):
+    scored = read_scored(tiny_run, ["edge", "lane_pos_m", "x_m", "y_m"], ["imm_ckf"])
+    truth = pd.read_csv(Scenario.from_dir(tiny_run / "scenario").truth_csv)
+    s = station_m(scored.steps, truth)
+    assert np.isfinite(s).all()
+    for route, rows in scored.steps.groupby("route").indices.items():
+        designed = truth[truth["route"] == route].drop_duplicates("s_m")
+        x = np.interp(s[rows], designed["s_m"], designed["x_m"])
+        y = np.interp(s[rows], designed["s_m"], designed["y_m"])
+        distance = np.hypot(x - scored.steps["x_m"].to_numpy()[rows], y - scored.steps["y_m"].to_numpy()[rows])
+        assert distance.max() < 3.0, route  # within the lane's offset from the designed centre line
+
+
+def test_scored_samples_name_a_column_the_run_did_not_record(tiny_run):
+    with pytest.raises(ValueError, match=r"step column\(s\) true.tyre_temperature not recorded"):
+        read_scored(tiny_run, ["true.tyre_temperature"])
+
+
 def test_the_true_slope_integrated_per_segment_reproduces_the_designed_altitude(tiny_run):
     scored = read_scored(tiny_run, ["edge", "lane_pos_m"], ["imm_ckf"])
     truth = pd.read_csv(Scenario.from_dir(tiny_run / "scenario").truth_csv)
