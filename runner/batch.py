@@ -126,11 +126,18 @@ def plan_batch(experiment_paths: list[str | None], seeds: list[int] | None, out_
     ValueError
         Two runs would share a directory.
     """
-    items = []
-    for path in experiment_paths:
-        for experiment in load_grid(path, seeds):
-            name = run_name(experiment)
-            items.append(BatchItem(name, Path(out_dir) / name, experiment))
+    return batch_items([e for path in experiment_paths for e in load_grid(path, seeds)], out_dir)
+
+
+def batch_items(experiments: list[Experiment], out_dir: Path) -> list[BatchItem]:
+    """The batch items of resolved experiments: each in ``out_dir/<run name>`` (:func:`runner.grid.run_name`).
+
+    Raises
+    ------
+    ValueError
+        Two runs would share a directory.
+    """
+    items = [BatchItem(run_name(e), Path(out_dir) / run_name(e), e) for e in experiments]
     names = [item.name for item in items]
     clash = next((n for n in names if names.count(n) > 1), None)
     if clash is not None:
