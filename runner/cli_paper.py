@@ -15,13 +15,14 @@ def _cmd_paper(args: argparse.Namespace) -> int:
           f"{'/'.join(SENSOR_SETTINGS)} sensors), {args.workers} workers -> {out}")
     run_paper(out, workers=args.workers, cases=cases)
     print((out / "paper_tables.md").read_text())
-    print(f"wrote {out}/paper_tables.csv, {out}/paper_tables.md")
+    print(f"wrote {out}/paper_tables.csv, {out}/paper_tables.md, {out}/paper_report.md, {out}/figures/")
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """The ``paper`` subcommand: the paper's experiments and tables."""
-    paper = sub.add_parser("paper", help="run Liu 2025's experiments on the bench and tabulate them against the paper")
+    paper = sub.add_parser("paper", help="run Liu 2025's experiments on the bench: tables, figures and a report "
+                           "against the paper")
     paper.add_argument("--out", default="runs/paper", help="batch directory (default runs/paper; resumes)")
     paper.add_argument("--workers", type=int, default=2, help="worker processes (one SUMO each)")
     paper.add_argument("--cases", nargs="+", help="cases to run (default all: mass_micro mass_normal "

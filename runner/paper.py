@@ -178,23 +178,29 @@ _TUNED = "tuned for 10 Hz (estimators/tuned.py)"
 _TURNING_ROAD = ("The paper draws Figs. 10-13 on a road of continuous turning up- and downhill; the bench has no "
                  "such road of its own and draws them from the coupled road (its turns are the unshaded "
                  "stretches). The bottom panel is the wheel angle (the paper's Fig. {angle}). ")
-_MASS_FIGURE = ("The bench marks the outliers it injected (dotted) and the gear shifts (grey); its estimators start "
-                "from a 20 t prior, so the first seconds are off the axis.")
+_MASS_FIGURE = ("The bench marks the outliers it injected (dotted red), the gear shifts (grey) and the scoring "
+                "warm-up (blue); its estimators start from a 20 t prior, so the first seconds are off the axis. ")
+_MICRO_FIGURE = _MASS_FIGURE + ("In the paper FFRLS jumps at ≈ 28 s and converges back within seconds, and hardly "
+                                "moves at ≈ 57 s; on the bench it jumps at both outliers and recovers only at the "
+                                "pace of λ = 0.9995 at 10 Hz (the Table 3 section measures it).")
+_NORMAL_FIGURE = _MASS_FIGURE + ("The paper's estimates hold still through its shifts at ≈ 28, 38 and 57 s; the "
+                                 "bench gates shifting samples out, so its estimates are flat there too, and both "
+                                 "sit above the true mass by the unmodelled rotating mass (the Table 4 section).")
 
 #: The paper's figures with estimates over time and the bench's counterparts.
 PAPER_FIGURES = (
     PaperFigure("fig06_mass_micro_0kg.png", 6, "Mass estimation data for an unloaded vehicle under "
                 "micro-acceleration conditions.", "mass_micro", 0.0, "mass", (("", ("ffrls", "mffrls")),),
-                _MASS_FIGURE),
+                _MICRO_FIGURE),
     PaperFigure("fig07_mass_micro_5000kg.png", 7, "Mass estimation data for a loaded vehicle under "
                 "micro-acceleration conditions.", "mass_micro", 5000.0, "mass", (("", ("ffrls", "mffrls")),),
-                _MASS_FIGURE),
+                _MICRO_FIGURE),
     PaperFigure("fig08_mass_normal_0kg.png", 8, "Mass estimation results for the unloaded vehicle under normal "
                 "acceleration and deceleration conditions.", "mass_normal", 0.0, "mass",
-                (("", ("ffrls", "mffrls")),), _MASS_FIGURE),
+                (("", ("ffrls", "mffrls")),), _NORMAL_FIGURE),
     PaperFigure("fig09_mass_normal_5000kg.png", 9, "Mass estimation results for the loaded vehicle under normal "
                 "acceleration and deceleration conditions.", "mass_normal", 5000.0, "mass",
-                (("", ("ffrls", "mffrls")),), _MASS_FIGURE),
+                (("", ("ffrls", "mffrls")),), _NORMAL_FIGURE),
     PaperFigure("fig11_slope_turning_0kg.png", 11, "Results of slope estimation under no load conditions.",
                 "slope_coupled", 0.0, "slope",
                 ((_PAPER_PARAMETERS, ("ckf_kinematic", "ckf_dynamic", "ekf_kinematic", "ekf_dynamic")),
@@ -209,13 +215,17 @@ PAPER_FIGURES = (
                 ((_PAPER_PARAMETERS, ("ckf_kinematic", "ckf_dynamic", "imm_ckf")),
                  (_TUNED, ("ckf_kinematic_tuned", "ckf_dynamic_tuned", "imm_ckf_tuned"))),
                 "The paper's straight stretches are at 25-30, 50-54, 76-80 and 100-106 s of its road; the bench's "
-                "coupled road has its own (shaded green, |r| < 1 °/s). The paper does not state the load of "
-                "Fig. 15; the bench shows the unloaded truck. The bottom panel is the wheel angle (the paper's "
+                "coupled road has its own (shaded green: the straight label of `massgrade conditions`). In the paper "
+                "the kinematic CKF is the better one on its straights and far worse in its turns; on the bench the "
+                "three filters lie close together everywhere (the Table 5 section). The paper does not state the "
+                "load of Fig. 15; the bench shows the unloaded truck. The bottom panel is the wheel angle (the paper's "
                 "Fig. 14)."),
     PaperFigure("fig16_mode_probabilities_0kg.png", 16, "Model probability calculated by the IMM algorithm.",
                 "slope_coupled", 0.0, "modes", (("", ("imm_ckf", "imm_ckf_tuned")),),
                 "Shown for the IMM with the paper's parameters and for the tuned one; the straight stretches "
-                "(where the paper's kinematic model wins) are shaded green."),
+                "(where the paper's kinematic model wins) are shaded green, braking grey (the dynamic model has no "
+                "traction input then and μ drifts to the Markov chain's stationary value). In the paper μ switches "
+                "with the road; on the bench it does not (the Table 5 section)."),
     PaperFigure("fig90_slope_straight_0kg.png", None, "Slope estimation on the straight grades (the bench's "
                 "straight-grade case).",
                 "slope_straight", 0.0, "slope",
