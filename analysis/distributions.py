@@ -83,8 +83,9 @@ def plot_comparison(values: pd.DataFrame, rows: pd.DataFrame, metric: str, unit:
     fig, (left, right) = plt.subplots(1, 2, figsize=(12, 1.6 + 0.42 * len(names)), sharey=True,
                                       gridspec_kw={"width_ratios": [1.1, 1]})
     fig.suptitle(f"{quantity}: {metric} per truck, {len(x)} trucks, variants by rank (best on top)", fontsize=11)
-    left.boxplot([x[:, j] for j in range(len(names))], positions=y, orientation="horizontal", widths=0.6, showfliers=False,
-                 patch_artist=True, boxprops={"facecolor": BOX, "alpha": 0.6}, medianprops={"color": "black"})
+    left.boxplot([x[:, j] for j in range(len(names))], positions=y, orientation="horizontal", widths=0.6,
+                 showfliers=False, patch_artist=True, boxprops={"facecolor": BOX, "alpha": 0.6},
+                 medianprops={"color": "black"})
     for j, name in enumerate(names):
         left.scatter(x[:, j], y[j] + _jitter(len(x), j), s=9, alpha=0.7,
                      color=REFERENCE if name == reference else TRUCK, zorder=3)

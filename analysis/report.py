@@ -76,7 +76,8 @@ def fleet_cells(table: pd.DataFrame) -> pd.DataFrame:
     for column in FLEET_TABLE_MEANS:
         mean, low, high = (table[column + tail].to_numpy(dtype=float) for tail in ("", "_ci_low", "_ci_high"))
         cells[column] = [format_number(m) if not np.isfinite(m) else
-                         f"{format_number(m)} [{format_number(a)}, {format_number(b)}]" for m, a, b in zip(mean, low, high)]
+                         f"{format_number(m)} [{format_number(a)}, {format_number(b)}]"
+                         for m, a, b in zip(mean, low, high)]
     for column in ("converged_5pct", "gated_share"):
         cells[column] = table[column].map(format_number).to_numpy()
     return cells

@@ -119,7 +119,8 @@ def test_paired_rmse_keys_trucks_by_run_uses_percent_for_mass_and_drops_unpaired
         _summary_rows("r1", "t0", "A", "slope", 1.0), _summary_rows("r1", "t0", "B", "slope", 2.0),
         _summary_rows("r2", "t0", "A", "slope", 3.0), _summary_rows("r2", "t0", "B", "slope", 1.5),
         _summary_rows("r2", "t1", "A", "slope", 4.0),  # no B on this truck
-        _summary_rows("r1", "t0", "A", "mass", 500.0, 10_000.0), _summary_rows("r1", "t0", "B", "mass", 300.0, 10_000.0),
+        _summary_rows("r1", "t0", "A", "mass", 500.0, 10_000.0),
+        _summary_rows("r1", "t0", "B", "mass", 300.0, 10_000.0),
     ])
     slope = paired_rmse(summary, "A", "B", "slope")
     assert slope.to_dict("list") == {"run_id": ["r1", "r2"], "truck_id": ["t0", "t0"], "rmse_a": [1.0, 3.0],
@@ -194,8 +195,9 @@ def test_paired_against_the_reference_with_holm_over_the_others():
     assert table.loc["C", "share_better"] == pytest.approx(0.75)
     assert table.loc["C", "sign_test_p"] == pytest.approx(sign_test_p(3, 1))
     assert table.loc["B", "wilcoxon_p"] == pytest.approx(_exact_wilcoxon_p(values["B"].to_numpy() - 1.0))
-    np.testing.assert_allclose(table.loc[["B", "C"], "wilcoxon_p_holm"], holm_adjust(table.loc[["B", "C"], "wilcoxon_p"]))
-    np.testing.assert_allclose(table.loc[["B", "C"], "sign_test_p_holm"], holm_adjust(table.loc[["B", "C"], "sign_test_p"]))
+    others = table.loc[["B", "C"]]
+    for test in ("wilcoxon_p", "sign_test_p"):
+        np.testing.assert_allclose(others[f"{test}_holm"], holm_adjust(others[test].to_numpy()))
     assert (table["diff_ci_low"].dropna() <= table["diff_mean"].dropna()).all()
     with pytest.raises(ValueError, match="unknown reference 'D'; available: A, B, C"):
         paired_against(values, "D")
