@@ -212,6 +212,9 @@ def condition_truck_scores(
         ``rmse_pct`` (NaN for slope), ``bias``, ``p95_abs_error``; families
         in :attr:`DrivingConditions.families` order, labels in their order.
     """
+    columns = ["truck_id", "estimator", "quantity", "unit", "condition", "label", "n_samples", *CONDITION_METRICS]
+    if steps.empty:
+        return pd.DataFrame(columns=columns)
     conditions = conditions or DrivingConditions()
     labels = conditions.labels(steps)
     pairs = [(v, q) for v, qs in variants.items() for q in qs]
@@ -239,7 +242,6 @@ def condition_truck_scores(
     table["unit"] = table["quantity"].map({q: u for q, (*_rest, u) in QUANTITIES.items()})
     table["n_samples"] = table["n_samples"].astype(np.int64)
     table = table.sort_values(["family_rank", "estimator", "quantity", "label_rank", "truck_id"], kind="stable")
-    columns = ["truck_id", "estimator", "quantity", "unit", "condition", "label", "n_samples", *CONDITION_METRICS]
     return table[columns].reset_index(drop=True)
 
 
@@ -281,6 +283,8 @@ def format_condition_table(table: pd.DataFrame) -> str:
 
     Pooled RMSEs and biases are in the CSV.
     """
+    if table.empty:
+        return "(no scored samples: every truck's record is shorter than the scoring warm-up)"
     shown = table[["condition", "bin", "n_samples", "n_trucks"]].copy()
     for column in [c for c in table.columns if "_truck_rmse_" in c and not c.endswith(("_ci_low", "_ci_high"))]:
         shown[column.replace("_truck_rmse", "")] = [format_interval(*cell) for cell in zip(

@@ -82,7 +82,10 @@ def fleet_scores(
                             CONDITION_METRICS, n_resamples, seed=seed)
     columns = [*keys, "condition", "label", "n_trucks"]
     columns += [f"{m}{tail}" for m in SCORE_METRICS for tail in ("", "_ci_low", "_ci_high", "_n")]
-    return pd.concat([overall, per_label], ignore_index=True).reindex(columns=columns)
+    fleet = pd.concat([overall, per_label], ignore_index=True).reindex(columns=columns)
+    counts = [f"{m}_n" for m in SCORE_METRICS]
+    fleet[counts] = fleet[counts].fillna(0).astype(np.int64)  # a metric a row does not have: no truck has it
+    return fleet
 
 
 @dataclass(frozen=True)
