@@ -1,0 +1,176 @@
+"""massgrade replay: the run's own variants reproduce the recording bit for bit; new variants equal a live run."""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from analysis.runs import chunk_paths, read_json, read_steps
+from estimators.bank import VariantSpec
+from runner.cli import EXIT_BAD_INPUT, main
+from runner.estimators_file import read_estimators
+from runner.experiment import ExperimentError, parse_experiment
+from runner.logs import LogError
+from runner.replay import checked_variants, default_out_dir, replay_run
+from runner.run import run_experiment
+
+OWN = """
+[[estimators]]
+name = "mffrls"
+kind = "mffrls"
+
+[[estimators]]
+name = "imm_ckf"
+kind = "imm_ckf"
+
+[[estimators]]
+name = "ckf_kinematic"
+kind = "ckf_kinematic"
+"""
+#: New parameters: another Huber threshold, a slope filter fed by it, another Markov chain.
+NEW = """
+[[estimators]]
+name = "mffrls_c500"
+kind = "mffrls"
+params = { huber_c = 500.0, forgetting = 0.999 }
+
+[[estimators]]
+name = "imm_sticky"
+kind = "imm_ckf"
+params = { transition = [[0.995, 0.005], [0.005, 0.995]] }
+mass_source = "mffrls_c500"
+
+[[estimators]]
+name = "ckf_kinematic"
+kind = "ckf_kinematic"
+"""
+
+
+def _experiment(estimators_toml: str, tmp: Path):
+    path = tmp / "est.toml"
+    path.write_text(estimators_toml)
+    doc = {"name": "replay", "seed": 3, "run": {"duration_s": 40.0, "rows_per_chunk": 100},
+           "fleet": {"n_trucks": 4}, "faults": "paper", "scoring": {"warmup_s": 10.0},
+           "estimators": [{k: v for k, v in vars(s).items()} for s in read_estimators(path)]}
+    return parse_experiment(doc, "replay.toml", Path.cwd())
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """The same tiny SUMO run twice: with the OWN variants and with the NEW ones."""
+    tmp = tmp_path_factory.mktemp("replay")
+    out = {}
+    for name, text in (("own", OWN), ("new", NEW)):
+        (tmp / name).mkdir()
+        run_experiment(_experiment(text, tmp / name), tmp / name / "run", progress=False)
+        out[name] = tmp / name / "run"
+    (tmp / "new.toml").write_text(NEW)
+    out["new_toml"] = tmp / "new.toml"
+    return out
+
+
+def _estimate_columns(run_dir: Path) -> list[str]:
+    names = {v["name"] for v in read_json(run_dir, "experiment.json")["estimators"]}
+    return [c for c in pq.read_schema(chunk_paths(run_dir)[0]).names if c.rpartition(".")[0] in names]
+
+
+def test_the_two_live_runs_saw_the_same_sensor_frames(runs):
+    columns = [c for c in pq.read_schema(chunk_paths(runs["own"])[0]).names if c.startswith(("sensor.", "true."))]
+    pd.testing.assert_frame_equal(read_steps(runs["own"], columns), read_steps(runs["new"], columns))
+
+
+def test_own_variants_replay_bit_identically_into_a_run_shaped_directory(runs, tmp_path):
+    outcome = replay_run(runs["own"], out_dir=tmp_path / "r")
+    assert outcome.checked == ["mffrls", "imm_ckf", "ckf_kinematic"] and outcome.differing == []
+    assert len(chunk_paths(runs["own"])) > 5  # streamed over many chunks: the bank state carries across them
+    assert [p.name for p in chunk_paths(tmp_path / "r")] == [p.name for p in chunk_paths(runs["own"])]
+    recorded, replayed = read_steps(runs["own"]), read_steps(tmp_path / "r")
+    pd.testing.assert_frame_equal(replayed, recorded)  # every column: copied truth and sensors, replayed estimates
+    summary = pd.read_parquet(tmp_path / "r" / "summary.parquet")
+    expected = pd.read_parquet(runs["own"] / "summary.parquet")
+    pd.testing.assert_frame_equal(summary.drop(columns="run_id"), expected.drop(columns="run_id"))
+    run_json = read_json(tmp_path / "r", "run.json")
+    assert run_json["replay"]["truck_steps"] == len(recorded) and run_json["status"] == "complete"
+    assert read_json(tmp_path / "r", "manifest.json")["status"] == "complete"
+    assert summary["run_id"].iloc[0].startswith(read_json(runs["own"], "experiment.json")["run_id"] + "-replay-")
+
+
+def test_new_parameters_replayed_equal_a_live_run_with_them(runs, tmp_path):
+    variants = read_estimators(runs["new_toml"])
+    outcome = replay_run(runs["own"], variants, tmp_path / "r")
+    assert outcome.checked == ["ckf_kinematic"] and outcome.differing == []  # the one variant as recorded
+    replayed, live = read_steps(tmp_path / "r"), read_steps(runs["new"])
+    columns = _estimate_columns(runs["new"])
+    assert set(columns) == set(_estimate_columns(tmp_path / "r"))
+    pd.testing.assert_frame_equal(replayed[columns], live[columns])  # bit-identical to the fresh live run
+    own = read_steps(runs["own"])
+    assert not np.allclose(replayed["mffrls_c500.mass_kg"], own["mffrls.mass_kg"], equal_nan=True)
+    assert not np.allclose(replayed["imm_sticky.slope_rad"], own["imm_ckf.slope_rad"], equal_nan=True)
+    np.testing.assert_array_equal(replayed["ckf_kinematic.slope_rad"], own["ckf_kinematic.slope_rad"])
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "r" / "summary.parquet").drop(columns="run_id"),
+                                  pd.read_parquet(runs["new"] / "summary.parquet").drop(columns="run_id"))
+
+
+def test_checked_variants_follow_the_mass_source():
+    mass, slope = VariantSpec("m", "mffrls"), VariantSpec("s", "imm_ckf", mass_source="m")
+    other_mass = VariantSpec("m", "mffrls", {"huber_c": 1.0})
+    assert checked_variants([mass, slope], [mass, slope]) == ["m", "s"]
+    assert checked_variants([other_mass, slope], [mass, slope]) == []  # s is fed by a different m
+    assert checked_variants([VariantSpec("k", "ckf_kinematic")], [VariantSpec("k", "ckf_kinematic")]) == ["k"]
+
+
+def test_cli_replay_prints_speed_and_identity_and_analysis_reads_the_result(runs, tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["replay", str(runs["own"]), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "truck-steps/s" in text and "bit-identical to the recording" in text and "imm_ckf" in text
+    assert main(["summary", str(out)]) == 0
+    assert "ckf_kinematic" in capsys.readouterr().out
+    assert main(["compare", str(out), "--estimators", "imm_ckf", "ckf_kinematic"]) == 0
+    assert "4 trucks" in capsys.readouterr().out
+    assert main(["map", str(out), "--estimators", "imm_ckf", "--out", str(tmp_path / "maps")]) == 0, \
+        capsys.readouterr().err
+    assert (tmp_path / "maps" / "edges.csv").is_file() and (tmp_path / "maps" / "along_rolling.png").is_file()
+
+
+def test_cli_replay_default_out_dir_is_inside_the_run(runs, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    shutil.copytree(runs["own"], run_dir)
+    assert main(["replay", str(run_dir), "--estimators", str(runs["new_toml"])]) == 0
+    out = default_out_dir(run_dir, read_estimators(runs["new_toml"]))
+    assert out.parent == run_dir and out.name.startswith("replay-") and (out / "summary.parquet").is_file()
+    assert str(out) in capsys.readouterr().out
+
+
+def test_a_recording_that_differs_exits_1_naming_the_column(runs, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    shutil.copytree(runs["own"], run_dir)
+    part = chunk_paths(run_dir)[2]
+    table = pq.read_table(part).to_pandas()
+    table.loc[table.index[1], "imm_ckf.slope_rad"] += 1e-12
+    table.to_parquet(part, index=False)
+    assert main(["replay", str(run_dir), "--out", str(tmp_path / "r")]) == 1
+    assert "1 column(s) differ from the recording: imm_ckf.slope_rad" in capsys.readouterr().out
+
+
+def test_decimated_run_and_bad_out_dir_and_bad_estimators_file_are_refused(runs, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    shutil.copytree(runs["own"], run_dir)
+    with pytest.raises(LogError, match="is the run directory being replayed"):
+        replay_run(run_dir, out_dir=run_dir)
+    meta = json.loads((run_dir / "experiment.json").read_text())
+    meta["run"]["record_every"] = 5
+    (run_dir / "experiment.json").write_text(json.dumps(meta))
+    assert main(["replay", str(run_dir), "--out", str(tmp_path / "r")]) == EXIT_BAD_INPUT
+    assert "record_every = 5" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[estimators]]\nname = "x"\nkind = "mffrls"\nparams = { huber = 3 }\n')
+    with pytest.raises(ExperimentError, match=r"bad\.toml: \[\[estimators\]\] #1 \('x'\).*huber"):
+        read_estimators(bad)
+    bad.write_text('name = "no_estimators"\n')
+    with pytest.raises(ExperimentError, match=r"bad\.toml: no \[\[estimators\]\] tables"):
+        read_estimators(bad)
