@@ -440,7 +440,7 @@ def run_paper(out_dir: str | Path, workers: int = 2, cases: tuple[PaperCase, ...
     out_dir = Path(out_dir)
     items = plan_batch([str(p) for p in experiment_paths(cases)], None, out_dir)
     summary = run_batch(items, out_dir, workers=workers)
-    run_dirs = {item.run_dir.name.rsplit("-seed", 1)[0]: item.run_dir for item in items}
+    run_dirs = {item.experiment.name: item.run_dir for item in items}
     frame = long_table(summary, cases)
     write_csv_atomic(frame, out_dir / "paper_tables.csv")
     write_text_atomic(out_dir / "paper_tables.md", tables_markdown(paper_tables(summary, cases)))

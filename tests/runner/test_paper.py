@@ -188,6 +188,36 @@ def test_differences_name_far_values_and_reversed_rankings():
     assert sum(t.startswith("Ranking reversed at") for t in text) == 3
 
 
+def _mass_diagnostics_stub(value: float) -> pd.DataFrame:
+    columns = ["load_kg", "used_share", "downweighted_share", "mean_weight", "outlier_max_weight",
+               "accel_offset_mps2", "offset_bias_kg", "inertia_bias_kg"] + [
+        f"{e}.{m}" for e in ("ffrls", "mffrls") for m in ("rmse_before_outlier_kg", "bias_before_outlier_kg",
+                                                           "rmse_from_outlier_kg", "first_within_5pct_s")]
+    return pd.DataFrame({c: [value] * len(PAPER_LOADS) for c in columns}).assign(load_kg=PAPER_LOADS)
+
+
+def _slope_diagnostics_stub(case) -> pd.DataFrame:
+    rows = [("motion", "straight R > 1000 m"), ("motion", "turning R ≤ 250 m"), ("braking", "not braking"),
+            ("braking", "braking"), ("faults", "clean"), ("faults", "fault active")]
+    table = pd.DataFrame(rows, columns=["condition", "bin"]).assign(n_samples=100, kinematic_error_rms_deg=0.1)
+    for e in case.estimators:
+        table[f"{e}.slope_rmse_deg"] = 0.5
+    return table.assign(**{"imm_ckf.p_kinematic_mean": 0.3, "imm_ckf_tuned.p_kinematic_mean": 0.4})
+
+
+def test_report_mentions_every_table_and_figure():
+    frame = long_table(_all_cases_summary(lambda c, e, load: 2.0 * ((c.paper or {}).get(load, {}).get(e, 1.0))))
+    diagnostics = {(c.case, s): _mass_diagnostics_stub(0.5) if c.quantity == "mass" else _slope_diagnostics_stub(c)
+                   for c in PAPER_CASES for s in SENSOR_SETTINGS}
+    text = report_markdown(frame, PAPER_CASES, diagnostics, list(PAPER_FIGURES), "figures")
+    assert all(f"## {c.title}" in text for c in PAPER_CASES)
+    assert all(f"](figures/{f.file})" in text for f in PAPER_FIGURES)
+    assert all(f"### Fig. {n}: " in text for n in (6, 7, 8, 9, 11, 13, 15, 16))
+    # Twice the paper everywhere: every published estimator is named as differing (+100 %), at every load.
+    assert text.count("differs by more than 25 %") == 7 and "(+100 %)" in text
+    assert "| 3000 | IMM-CKF | 0.331 | 0.662 | +100 % | 0.662 | +100 % |" in text
+
+
 def test_markdown_holds_every_table():
     tables = paper_tables(_all_cases_summary(lambda c, e, load: 300.0))
     text = tables_markdown(tables)
