@@ -12,6 +12,8 @@ Into ``RUN_DIR/maps/`` (or ``out_dir``) :func:`run_map` writes
   ``sumo-gui -n NET --edgedata-files FILE`` (:mod:`analysis.edgedata`);
 * ``network_<quantity>_<metric>.png`` — the network coloured by the metric,
   one panel per estimator on one colour scale (:mod:`analysis.network_plot`),
+  ``network_<quantity>_<metric>_detail.png`` of the densest part of a network
+  more than :data:`analysis.network_plot.WIDE_ASPECT` times wider than high,
   and ``network_<quantity>_<metric>_<estimator>.png`` for each estimator
   asked for by name;
 * ``elevation_<route>.png`` — true altitude and slope against what the slope
@@ -39,7 +41,7 @@ import pandas as pd  # noqa: E402
 
 from analysis.edgedata import write_edgedata  # noqa: E402
 from analysis.elevation import MAX_BANDS, plot_elevation, segment_slope_bands  # noqa: E402
-from analysis.network_plot import NetworkShapes, plot_network  # noqa: E402
+from analysis.network_plot import DETAIL_ASPECT, WIDE_ASPECT, NetworkShapes, plot_network  # noqa: E402
 from analysis.runs import chunk_paths, read_json  # noqa: E402
 from analysis.samples import ERROR_UNITS, error_column, metric_column, read_scored  # noqa: E402
 from analysis.segments import (COUNT_METRICS, SEGMENT_M, network_edge_accuracy,  # noqa: E402
@@ -226,7 +228,13 @@ def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, 
         panels = {f"{quantity} estimators ({len(names)})": _metric_series(table, names[0], quantity, metric)}
     else:
         panels = {name: _metric_series(table, name, quantity, metric) for name in names}
-    written = [plot_network(shapes, panels, kind, label, ends, title, out / f"{stem}.png")]
+    x0, x1, y0, y1 = shapes.extent
+    detail = shapes.densest_window(DETAIL_ASPECT * (y1 - y0)) if shapes.aspect > WIDE_ASPECT else None
+    written = [plot_network(shapes, panels, kind, label, ends, title, out / f"{stem}.png", mark=detail)]
+    if detail is not None:
+        written.append(plot_network(shapes, panels, kind, label, ends,
+                                    f"{title}\ndetail: x {detail[0] / 1000:.1f}–{detail[1] / 1000:.1f} km, the densest "
+                                    "part of the network", out / f"{stem}_detail.png", window=detail))
     if by_name and kind != "count":
         written += [plot_network(shapes, {name: panels[name]}, kind, label, ends, title, out / f"{stem}_{name}.png")
                     for name in names]

@@ -22,6 +22,7 @@ import pytest
 from analysis.edgedata import attribute_name
 from analysis.elevation import segment_altitude, segment_slope_bands
 from analysis.maps import METRICS, distance_profile, run_map, select_routes, write_maps
+from analysis.network_plot import NetworkShapes
 from analysis.runs import read_json, read_steps
 from analysis.samples import read_scored
 from analysis.segments import station_m
@@ -67,20 +68,32 @@ def test_unknown_route_is_named_with_the_routes_there_are():
         select_routes(["r1", "r2"], ["r9"], "x.edges.csv")
 
 
+def test_the_detail_window_holds_the_densest_road():
+    # a 10 km straight road and a 1 km zig-zag of 20 legs 200 m long around x = 6–7 km
+    zigzag = np.column_stack([np.linspace(6000.0, 7000.0, 21), np.tile([0.0, 200.0], 11)[:21]])
+    shapes = NetworkShapes({"road": np.array([[0.0, 0.0], [10_000.0, 0.0]]), "pass": zigzag})
+    x0, x1, y0, y1 = shapes.densest_window(1000.0)
+    assert (x1 - x0, y0, y1) == (1000.0, 0.0, 200.0)
+    assert 5990.0 <= x0 <= 6010.0  # starts where the zig-zag does (to the 10 m resampling)
+    assert shapes.aspect == pytest.approx(10_000.0 / 200.0)
+
+
 def test_map_writes_tables_edgedata_and_pngs_of_the_expected_size(tiny_run, tiny_map):
     routes = Scenario.from_dir(tiny_run / "scenario").routes
     names = [p.name for p in tiny_map.files]
-    assert names[:5] == ["edges.csv", "route_edges.csv", "segments.csv", "edgedata.xml", "network_slope_rmse.png"]
-    assert names[5:7] == ["network_slope_rmse_imm_ckf.png", "network_slope_rmse_ckf_dynamic.png"]
-    assert names[7:] == [f"{kind}_{r}.png" for r in routes for kind in ("elevation", "along")]
+    assert names[:4] == ["edges.csv", "route_edges.csv", "segments.csv", "edgedata.xml"]
+    assert names[4:8] == ["network_slope_rmse.png", "network_slope_rmse_detail.png", "network_slope_rmse_imm_ckf.png",
+                          "network_slope_rmse_ckf_dynamic.png"]
+    assert names[8:] == [f"{kind}_{r}.png" for r in routes for kind in ("elevation", "along")]
     assert tiny_map.pngs == tiny_map.files[4:]
     for table, path in zip((tiny_map.edges, tiny_map.route_edges, tiny_map.segments), tiny_map.files):
         pd.testing.assert_frame_equal(pd.read_csv(path), table, check_dtype=False, rtol=1e-9)
-    two_panels = matplotlib.image.imread(tiny_map.files[4])
-    one_panel = matplotlib.image.imread(tiny_map.files[5])
-    # the default network is much wider than high: two panels per row, 8 in each (+ colour bar) at 100 dpi
+    two_panels, detail, one_panel = (matplotlib.image.imread(p) for p in tiny_map.files[4:7])
+    # the default network is much wider than high: two panels per row, 8 in each (+ colour bar) at 100 dpi;
+    # its detail is about as wide as high: the two slope estimators side by side, 5.5 in each
     assert two_panels.shape[1] == 1750 and one_panel.shape[1] == 1350 and two_panels.shape[2] == 4
-    for png in tiny_map.files[7:]:
+    assert detail.shape[1] == 1250
+    for png in tiny_map.files[8:]:
         image = matplotlib.image.imread(png)
         assert image.shape[:2] in ((1000, 1300), (850, 1300))
 
@@ -189,7 +202,8 @@ def test_the_true_slope_integrated_per_segment_reproduces_the_designed_altitude(
 
 def test_bias_map_and_mass_map(tiny_run, tmp_path):
     written = write_maps(tiny_run, tmp_path, ["mffrls"], metric="bias", quantity="mass")
-    assert [p.name for p in written] == ["network_mass_bias.png", "network_mass_bias_mffrls.png"] + \
+    assert [p.name for p in written] == ["network_mass_bias.png", "network_mass_bias_detail.png",
+                                         "network_mass_bias_mffrls.png"] + \
         [f"along_{r}.png" for r in Scenario.from_dir(tiny_run / "scenario").routes]
     counts = write_maps(tiny_run, tmp_path, metric="n_trucks")
     assert counts[0].name == "network_slope_n_trucks.png" and not (tmp_path / "network_slope_n_trucks_imm_ckf.png").exists()
