@@ -226,7 +226,7 @@ PAPER_FIGURES = (
                 "(where the paper's kinematic model wins) are shaded green, braking grey (the dynamic model has no "
                 "traction input then and μ drifts to the Markov chain's stationary value). In the paper μ switches "
                 "with the road; on the bench it does not (the Table 5 section)."),
-    PaperFigure("fig90_slope_straight_0kg.png", None, "Slope estimation on the straight grades (the bench's "
+    PaperFigure("figS1_slope_straight_0kg.png", None, "Slope estimation on the straight grades (the bench's "
                 "straight-grade case).",
                 "slope_straight", 0.0, "slope",
                 ((_PAPER_PARAMETERS, ("ckf_kinematic", "ckf_dynamic", "imm_ckf")),

@@ -230,7 +230,8 @@ def test_figures_cover_the_papers_figures():
     assert numbers == [6, 7, 8, 9, 11, 13, 15, 16]
     cases = {c.case: c for c in PAPER_CASES}
     for figure in PAPER_FIGURES:
-        assert figure.file.startswith(f"fig{figure.number or 90:02d}_") and figure.file.endswith(".png")
+        prefix = f"fig{figure.number:02d}_" if figure.number is not None else "figS"
+        assert figure.file.startswith(prefix) and figure.file.endswith(".png")
         assert {v for _h, names in figure.panels for v in names} <= set(cases[figure.case].estimators)
     # Figs. 6/8 unloaded, 7/9 loaded with 5000 kg (the paper's Table 2).
     assert {f.number: f.load_kg for f in PAPER_FIGURES if f.kind == "mass"} == {6: 0.0, 7: 5000.0, 8: 0.0, 9: 5000.0}
