@@ -12,8 +12,8 @@ This module only assembles; every number comes from the module that owns it:
   truck by the best slope variant's RMSE (by the best mass variant's if the
   run has no slope estimator), showing the :data:`SHOWN_VARIANTS` best
   variants of each quantity;
-* driving conditions — :func:`analysis.conditions.condition_accuracy`, the
-  pooled RMSE of the shown variants per condition;
+* driving conditions — :func:`analysis.scores.score_run` of the shown
+  variants: per condition the mean over trucks of the per-truck RMSE with its CI;
 * maps — :func:`analysis.maps.write_maps` (network, elevation and along-route
   figures of the shown slope variants, in ``maps/``; the report shows the
   network figure with all of them, not its per-variant copies).
@@ -27,14 +27,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from analysis.compare import METRIC_UNITS, add_comparison, compare_variants, read_summary, write_comparison
 from analysis.document import Document, format_number
 from analysis.runs import read_json, read_trucks
-from analysis.samples import metric_column
-from analysis.summary import FLEET_TABLE_MEANS, fleet_table
+from analysis.conditions import truck_rmse_column
+from analysis.summary import FLEET_TABLE_MEANS, fleet_table, format_interval
 from sumo_net.files import write_text_atomic
 
 #: Variants of each quantity shown in the time series, condition table and maps: the best by mean RMSE.
@@ -75,36 +74,28 @@ def fleet_cells(table: pd.DataFrame) -> pd.DataFrame:
                           "mass_rmse_kg": table["mass_rmse_kg"].map(format_number).to_numpy()})
     for column in FLEET_TABLE_MEANS:
         mean, low, high = (table[column + tail].to_numpy(dtype=float) for tail in ("", "_ci_low", "_ci_high"))
-        cells[column] = [format_number(m) if not np.isfinite(m) else
-                         f"{format_number(m)} [{format_number(a)}, {format_number(b)}]"
-                         for m, a, b in zip(mean, low, high)]
+        cells[column] = [format_interval(m, a, b) for m, a, b in zip(mean, low, high)]
     for column in ("converged_5pct", "gated_share"):
         cells[column] = table[column].map(format_number).to_numpy()
     return cells
 
 
 def condition_cells(table: pd.DataFrame, shown: dict[str, list[str]]) -> pd.DataFrame:
-    """The condition table (:func:`analysis.conditions.condition_accuracy`) as text: counts and the shown RMSEs.
+    """The condition table (:attr:`analysis.scores.RunScores.conditions`) as text: counts, per shown variant the
+    mean over trucks of the per-truck RMSE in the condition with its CI.
 
     An IMM variant among the shown slope variants also gets its mean kinematic-mode probability.
     """
     cells = table[["condition", "bin", "n_samples", "n_trucks"]].astype(str)
     for quantity, names in shown.items():
         for name in names:
-            cells[f"{name} {quantity} RMSE [{METRIC_UNITS[quantity]}]"] = \
-                table[metric_column(name, quantity, "rmse")].map(format_number)
+            column = truck_rmse_column(name, quantity)
+            cells[f"{name} {quantity} RMSE [{METRIC_UNITS[quantity]}]"] = [
+                format_interval(*cell) for cell in zip(table[column], table[column + "_ci_low"],
+                                                       table[column + "_ci_high"])]
             if quantity == "slope" and f"{name}.p_kinematic_mean" in table:
                 cells[f"{name} p(kinematic)"] = table[f"{name}.p_kinematic_mean"].map(lambda p: f"{p:.2f}")
     return cells
-
-
-def condition_table(run_dir: Path, shown: dict[str, list[str]]) -> pd.DataFrame:
-    """The pooled condition table (:func:`analysis.conditions.condition_accuracy`) of the shown variants."""
-    from analysis.conditions import LABEL_COLUMNS, condition_accuracy
-    from analysis.samples import read_scored
-
-    scored = read_scored(run_dir, LABEL_COLUMNS, list(dict.fromkeys(v for names in shown.values() for v in names)))
-    return condition_accuracy(scored.steps, scored.variants)
 
 
 #: Caption of a map figure by the prefix of its file name (:func:`analysis.maps.run_map`), ``{}`` = the rest.
@@ -153,6 +144,7 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
         ``run_dir`` holds no results (names the missing file).
     """
     from analysis.maps import write_maps
+    from analysis.scores import score_run
     from analysis.timeseries import representative_trucks, write_truck_figures
 
     run_dir = Path(run_dir)
@@ -194,10 +186,12 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
     for (role, truck), path in zip(trucks.items(), _relative(figures, out)):
         doc.image(path, f"{truck} ({role} by {caption}): estimates against truth over time")
 
+    scores = score_run(run_dir, list(dict.fromkeys(v for names in shown.values() for v in names)), seed=seed)
     doc.heading("Driving conditions")
-    doc.paragraph("RMSE over the scored samples in each condition (every variant, the biases and the per-truck "
-                  "scores: `massgrade conditions`).")
-    doc.table(condition_cells(condition_table(run_dir, shown), shown))
+    doc.paragraph("Per condition: each truck's RMSE over its scored samples in it (trucks with at least 10), the mean "
+                  "over trucks with a 95 % bootstrap CI over trucks; p(kinematic) = the IMM's mean kinematic-mode "
+                  "probability. Every variant, pooled RMSEs and biases: `massgrade conditions`.")
+    doc.table(condition_cells(scores.conditions, shown))
 
     if maps and "slope" in shown:
         pngs = write_maps(run_dir, out / "maps", estimators=shown["slope"])

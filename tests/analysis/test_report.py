@@ -44,6 +44,8 @@ def test_report_has_every_section_and_the_run_facts(report_dir, tiny_run):
     for quantity in ("slope", "mass"):
         assert f"### {quantity}: RMSE per truck" in markdown
     assert "(median by slope RMSE of" in markdown
+    # driving conditions: counts, then a mean over trucks with its CI per shown variant
+    assert re.search(r"\n\| motion \| [^|]+ \| \d+ \| \d+ \| [\d.]+ \[[\d.]+, [\d.]+\] \|", markdown)
 
 
 def test_every_figure_link_resolves_relative_to_the_report_also_after_copying(report_dir, tmp_path):
