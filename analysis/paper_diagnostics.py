@@ -51,7 +51,8 @@ from analysis.conditions import DrivingConditions, LABEL_COLUMNS, condition_accu
 from analysis.runs import read_json, read_steps, read_trucks, step_columns
 from analysis.samples import read_scored, scored_mask
 from estimators.base import GRAVITY
-from estimators.frame import VEHICLE_FIELDS, VehicleParams
+from estimators.features import FrameFeatures
+from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS, Frame, VehicleParams
 from estimators.registry import create
 from sumo_net.fleet import read_fleet
 from sumo_net.scenario import Scenario
@@ -60,8 +61,7 @@ from sumo_net.scenario import Scenario
 SLOPE_FAMILIES = ("motion", "braking", "faults")
 #: Step columns the mass diagnostics read besides t_s, truck_id and the estimates.
 MASS_COLUMNS = ["true.mass_kg", "true.accel_mps2", "true.lateral_velocity_mps", "true.yaw_rate_radps",
-                "true.slope_rad", "sensor.engine_torque_Nm", "sensor.gear_ratio", "sensor.wheel_speed_mps",
-                "sensor.accel_long_mps2"]
+                "true.slope_rad", *(f"sensor.{s}" for s in (*SIGNALS, *FLAGS))]
 
 
 def _variant_spec(run_dir: Path, variant: str) -> dict:
@@ -72,14 +72,19 @@ def _variant_spec(run_dir: Path, variant: str) -> dict:
 
 
 def regression_signals(steps: pd.DataFrame, trucks: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """y (N) and φ (m/s²) of every step from its sensor readings and its truck's constants (module docstring)."""
+    """y (N) and φ (m/s²) of every step, by the estimators' own :class:`~estimators.features.FrameFeatures`.
+
+    All recorded steps form one frame (one slot per step) with the sensor
+    readings the estimators saw and each step's truck constants
+    (``trucks.parquet`` ``vehicle.*``); y and φ depend on nothing else.
+    """
     constants = trucks.set_index("truck_id").loc[steps["truck_id"].astype(str)]
     vehicle = VehicleParams(**{f: constants[f"vehicle.{f}"].to_numpy(dtype=float) for f in VEHICLE_FIELDS})
-    y = (vehicle.tractive_force(steps["sensor.engine_torque_Nm"].to_numpy(dtype=float),
-                                steps["sensor.gear_ratio"].to_numpy(dtype=float))
-         - vehicle.drag_force(steps["sensor.wheel_speed_mps"].to_numpy(dtype=float)))
-    phi = steps["sensor.accel_long_mps2"].to_numpy(dtype=float) + vehicle.rolling_resistance * GRAVITY
-    return y, phi
+    frame = Frame(t_s=0.0, dt_s=np.nan, active=np.ones(len(steps), bool),
+                  **{s: steps[f"sensor.{s}"].to_numpy(dtype=float) for s in SIGNALS},
+                  **{f: steps[f"sensor.{f}"].to_numpy(dtype=bool) for f in FLAGS})
+    features = FrameFeatures(frame, vehicle)
+    return features.regression_force_N, features.excitation_mps2
 
 
 def huber_residuals(run_dir: str | Path, variant: str = "mffrls", columns: tuple[str, ...] = ()) -> pd.DataFrame:
