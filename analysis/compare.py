@@ -589,7 +589,13 @@ def run_compare(run_dirs: list[str | Path], quantities: list[str] | None = None,
                 seed: int = 0) -> tuple[VariantComparison, list[Path]]:
     """What ``massgrade compare`` does: pool the runs, :func:`compare_variants`, :func:`write_comparison`.
 
-    ``out_dir`` defaults to the first run directory.
+    ``out_dir`` defaults to the first run directory.  A ValueError of
+    :func:`compare_variants` (unknown estimator, metric, ...) is raised again
+    with the run directories in front.
     """
-    result = compare_variants(pooled_summary(run_dirs), quantities, metrics, estimators, reference, seed=seed)
+    summary = pooled_summary(run_dirs)
+    try:
+        result = compare_variants(summary, quantities, metrics, estimators, reference, seed=seed)
+    except ValueError as error:
+        raise ValueError(f"{', '.join(map(str, run_dirs))}: {error}") from error
     return result, write_comparison(result, out_dir if out_dir is not None else run_dirs[0])

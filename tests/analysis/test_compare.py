@@ -350,6 +350,6 @@ def test_cli_compare_of_every_variant_writes_to_the_first_run_by_default_and_nam
     csv = pd.read_csv(out / "comparison.csv")
     assert set(csv["reference"]) == {"ffrls"} and set(csv["quantity"]) == {"mass"}
     assert main(["compare", str(two_runs[0]), "--metric", "rmse", "median_error"]) == 2
-    assert f"unknown metric 'median_error'; available: {', '.join(METRICS)}" in capsys.readouterr().err
+    assert f"{two_runs[0]}: unknown metric 'median_error'; available: {', '.join(METRICS)}" in capsys.readouterr().err
     assert main(["compare", str(two_runs[0]), "--reference", "nobody", "--out", str(tmp_path)]) == 2
     assert "unknown reference 'nobody'" in capsys.readouterr().err
