@@ -153,11 +153,9 @@ def plot_elevation(route: str, truth: pd.DataFrame, bands: dict[str, pd.DataFram
     band_note = "median over trucks, 10–90 % band" if with_bands else "median over trucks"
     slope.set(xlabel="station s [km] (horizontal distance from the route start)", ylabel="slope [deg]",
               title=f"slope per {length_m:g} m segment: truth vs estimate ({band_note} of each truck's segment mean)")
-    ncols = min(4, 1 + len(bands))
     for ax in (altitude, drift, slope):
         ax.grid(alpha=0.3)
-    altitude.legend(loc="best", fontsize=8, ncols=ncols, framealpha=0.9)
-    slope.legend(loc="best", fontsize=8, ncols=ncols, framealpha=0.9)
+    fig.legend(handles=altitude.get_lines(), loc="outside right upper", fontsize=8)
     try:
         return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
     finally:
