@@ -33,7 +33,7 @@ from analysis.compare import METRIC_UNITS, add_comparison, compare_variants, rea
 from analysis.document import Document, format_number
 from analysis.runs import read_json, read_trucks
 from analysis.conditions import truck_rmse_column
-from analysis.summary import FLEET_TABLE_MEANS, fleet_table, format_interval
+from analysis.summary import FLEET_METRICS, FLEET_TABLE_MEANS, fleet_table, format_interval
 from sumo_net.files import write_text_atomic
 
 #: Variants of each quantity shown in the time series, condition table and maps: the best by mean RMSE.
@@ -142,6 +142,8 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
     ------
     FileNotFoundError
         ``run_dir`` holds no results (names the missing file).
+    ValueError
+        Its ``summary.parquet`` lacks per-truck metrics of :data:`analysis.summary.FLEET_METRICS`.
     """
     from analysis.maps import write_maps
     from analysis.scores import score_run
@@ -150,6 +152,10 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
     run_dir = Path(run_dir)
     out = Path(out_dir) if out_dir is not None else run_dir
     summary = read_summary(run_dir)
+    missing = [c for c in FLEET_METRICS if c not in summary.columns]
+    if missing:
+        raise ValueError(f"{run_dir / 'summary.parquet'}: no column(s) {', '.join(missing)} (written by an older "
+                         f"massgrade; run the experiment again to re-score it)")
     facts = run_facts(run_dir)
     doc = Document(f"massgrade report: {facts.loc[facts['item'] == 'run id', 'value'].iloc[0]}")
     doc.heading("Run").table(facts, align="ll")

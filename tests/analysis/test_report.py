@@ -144,3 +144,11 @@ def test_map_captions_name_the_route_or_the_metric():
     assert map_caption("along_mountain_pass").startswith("mountain_pass: slope error along the route")
     assert map_caption("network_slope_rmse").startswith("network: slope rmse per edge")
     assert map_caption("something_else") == "something_else"
+
+
+def test_a_summary_from_before_the_newer_metrics_is_named_with_what_it_lacks(tiny_run, tmp_path):
+    copy = tmp_path / "old"
+    shutil.copytree(tiny_run, copy, ignore=shutil.ignore_patterns("checkpoint", "steps"))
+    pd.read_parquet(tiny_run / "summary.parquet").drop(columns=["gated_share"]).to_parquet(copy / "summary.parquet")
+    with pytest.raises(ValueError, match=r"old/summary.parquet: no column\(s\) gated_share \(written by an older"):
+        write_report(copy)
