@@ -217,6 +217,7 @@ def _metric_series(table: pd.DataFrame, variant: str, quantity: str, metric: str
 
 def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, names: list[str], by_name: bool,
                   quantity: str, metric: str, run_id: str, out: Path) -> list[Path]:
+    """The network PNGs of :func:`run_map`: small multiples, their detail, one per estimator named."""
     kind, words = METRICS[metric]
     unit = ERROR_UNITS[quantity][0]
     label = f"{quantity} {words} [{unit}]" if kind != "count" else words
@@ -228,7 +229,7 @@ def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, 
         panels = {f"{quantity} estimators ({len(names)})": _metric_series(table, names[0], quantity, metric)}
     else:
         panels = {name: _metric_series(table, name, quantity, metric) for name in names}
-    x0, x1, y0, y1 = shapes.extent
+    _, _, y0, y1 = shapes.extent
     detail = shapes.densest_window(DETAIL_ASPECT * (y1 - y0)) if shapes.aspect > WIDE_ASPECT else None
     written = [plot_network(shapes, panels, kind, label, ends, title, out / f"{stem}.png", mark=detail)]
     if detail is not None:
