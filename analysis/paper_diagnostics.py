@@ -197,6 +197,17 @@ def mass_diagnostics(run_dir: str | Path, estimators: list[str], variant: str = 
     return pd.DataFrame.from_dict(rows, orient="index").rename_axis("truck_id")
 
 
+def _per_condition_mean_square(values: np.ndarray, labels: pd.DataFrame, table: pd.DataFrame) -> list[float]:
+    """Mean of ``values``² (NaN left out) over the samples of each (condition, bin) row of ``table``."""
+    squares = {}
+    for family in SLOPE_FAMILIES:
+        for label in labels[family].cat.categories:
+            chosen = values[(labels[family] == label).to_numpy()]
+            chosen = chosen[np.isfinite(chosen)]
+            squares[(family, str(label))] = float(np.mean(chosen**2)) if chosen.size else np.nan
+    return [squares.get((c, b), np.nan) for c, b in zip(table["condition"], table["bin"])]
+
+
 def slope_diagnostics(run_dir: str | Path, estimators: list[str]) -> pd.DataFrame:
     """Slope accuracy of ``estimators`` per driving condition, pooled over the run's trucks.
 
@@ -205,17 +216,23 @@ def slope_diagnostics(run_dir: str | Path, estimators: list[str]) -> pd.DataFram
     DataFrame
         Rows of :func:`analysis.conditions.condition_accuracy` for the
         families :data:`SLOPE_FAMILIES`, plus ``kinematic_error_rms_deg``:
-        the RMS of atan(v_y r_z / g) over the condition's samples, in degrees.
+        the RMS of atan(v_y r_z / g) over the condition's samples, in degrees,
+        and ``speed_rate_noise_var_m2ps4``: the mean square of the error of
+        the slope filters' second measurement, the differentiated wheel speed,
+        e_k = (v_w,k − v_w,k−1)/Δt − (v_k − v_{k−1})/Δt against the true
+        speed v (the quantity the filters' R₂ declares).
     """
-    extra = ["true.lateral_velocity_mps"]
+    extra = ["true.lateral_velocity_mps", "sensor.wheel_speed_mps"]
     scored = read_scored(run_dir, LABEL_COLUMNS + extra, estimators)
     variants = {v: [q for q in qs if q == "slope"] for v, qs in scored.variants.items()}
-    steps = scored.steps
+    steps = scored.steps.sort_values(["truck_id", "t_s"], kind="stable").reset_index(drop=True)
     table = condition_accuracy(steps, variants)
     table = table[table["condition"].isin(SLOPE_FAMILIES)].reset_index(drop=True)
-    term = np.degrees(np.arctan(steps["true.lateral_velocity_mps"] * steps["true.yaw_rate_radps"] / GRAVITY))
     labels = DrivingConditions().labels(steps)
-    rms = {(family, str(label)): float(np.sqrt(np.mean(term[labels[family] == label] ** 2)))
-           for family in SLOPE_FAMILIES for label in labels[family].cat.categories if (labels[family] == label).any()}
-    table["kinematic_error_rms_deg"] = [rms.get((c, b), np.nan) for c, b in zip(table["condition"], table["bin"])]
+    term = np.degrees(np.arctan(steps["true.lateral_velocity_mps"] * steps["true.yaw_rate_radps"] / GRAVITY))
+    table["kinematic_error_rms_deg"] = np.sqrt(_per_condition_mean_square(term.to_numpy(), labels, table))
+    by_truck = steps.groupby("truck_id", observed=True)
+    dt = by_truck["t_s"].diff()
+    speed_rate_error = (by_truck["sensor.wheel_speed_mps"].diff() - by_truck["true.speed_mps"].diff()) / dt
+    table["speed_rate_noise_var_m2ps4"] = _per_condition_mean_square(speed_rate_error.to_numpy(), labels, table)
     return table

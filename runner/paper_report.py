@@ -25,11 +25,14 @@ import numpy as np
 import pandas as pd
 
 from analysis.paper_figures import label
+from estimators.slope import PAPER_MEASUREMENT_NOISE
 
 #: A bench RMSE this far (percent) from the paper's counts as a difference.
 DIFFERENCE_PCT = 25.0
 #: Sensor setting the comparison with the paper is made on.
 PAPER_SENSORS = "paperlike"
+#: The paper's R₂: declared variance of the differentiated wheel speed, m²/s⁴.
+PAPER_SPEED_RATE_VARIANCE = PAPER_MEASUREMENT_NOISE[1]
 
 
 def _value(x: float, unit: str) -> str:
@@ -179,12 +182,17 @@ def _slope_reasons(case_frame: pd.DataFrame, paperlike: pd.DataFrame) -> list[st
     braking = _condition(paperlike, "braking", "braking")
     total = paperlike.loc[paperlike["condition"] == "braking", "n_samples"].sum()
     column = "{}.slope_rmse_deg".format
+    clean = _condition(paperlike, "faults", "clean")
     reasons = [
-        f"**The paper's Q and R at 10 Hz.** With the paper's parameters the CKFs and the IMM reach "
-        f"{_span(bench.loc[paper_filters], digits=2)}° with paper-like sensors: Q = diag(0.95, 1e-4) per step "
-        f"lets the speed state follow the wheel-speed noise into the slope. Tuned for 10 Hz they reach "
-        f"{_span(bench.loc[tuned], digits=2)}° (realistic sensors: {_span(realistic.loc[tuned], digits=2)}°), "
-        f"the paper's level (0.30–0.35° for dynamic and IMM). The paper does not state its sampling rate.",
+        f"**The paper's R at 10 Hz.** With the paper's parameters the CKFs and the IMM reach "
+        f"{_span(bench.loc[paper_filters], digits=2)}° with paper-like sensors. Their second measurement, the "
+        f"differentiated wheel speed, carries an error of variance {clean['speed_rate_noise_var_m2ps4']:.3g} "
+        f"m²/s⁴ on the bench at 10 Hz (measured against the differentiated true speed, fault-free samples), "
+        f"{clean['speed_rate_noise_var_m2ps4'] / PAPER_SPEED_RATE_VARIANCE:.0f} times the paper's "
+        f"R₂ = {PAPER_SPEED_RATE_VARIANCE:g}: the filters trust it too much and carry its noise into β "
+        f"(the paper does not state its sampling rate; the variance grows as 1/Δt²). With Q and R for 10 Hz "
+        f"(estimators/tuned.py) they reach {_span(bench.loc[tuned], digits=2)}° (realistic sensors: "
+        f"{_span(realistic.loc[tuned], digits=2)}°), the paper's level (0.30–0.35° for dynamic and IMM).",
     ]
     if len(turning) and len(straight):
         ratio = turning[column("ckf_kinematic")] / turning[column("ckf_dynamic")]
@@ -214,7 +222,7 @@ def _slope_reasons(case_frame: pd.DataFrame, paperlike: pd.DataFrame) -> list[st
             f"({braking['n_samples'] / total:.0%} of the samples, downhill) the dynamic model has no traction "
             f"input and is not updated, and μ relaxes toward the Markov chain's stationary value (1/3 kinematic "
             f"for the paper's transition matrix): the flat stretches of Fig. 16.")
-    faults, clean = _condition(paperlike, "faults", "fault"), _condition(paperlike, "faults", "clean")
+    faults = _condition(paperlike, "faults", "fault")
     if len(faults) and len(clean):
         reasons.append(
             f"**Outliers and noise bursts.** In the fault windows ({faults['n_samples']:.0f} samples) the "

@@ -14,6 +14,8 @@ from analysis.paper_figures import (ELAPSED, flag_windows, mass_figure, mass_fig
                                     truck_with_load)
 from analysis.runs import read_json, read_trucks
 from estimators.registry import create
+from estimators.tuned import wheel_speed_measurement_noise
+from runner.sensors import SensorConfig
 
 #: The paper's outliers, s after departure (the tiny run has faults = "paper" on every truck).
 OUTLIER_TIMES_S = (28.0, 57.0)
@@ -147,3 +149,8 @@ def test_slope_diagnostics_pool_conditions(tiny_run):
     # The kinematic model's error term v_y r_z vanishes on straights and not in turns.
     assert straight["kinematic_error_rms_deg"] < 0.01 < turning["kinematic_error_rms_deg"]
     assert 0.0 <= turning["imm_ckf.p_kinematic_mean"] <= 1.0
+    # The differentiated wheel speed's error: white noise σ_v and resolution ρ give 2(σ_v² + ρ²/12)/Δt².
+    clean = table[(table["condition"] == "faults") & (table["bin"] == "clean")].iloc[0]
+    expected = wheel_speed_measurement_noise(SensorConfig().wheel_speed_noise_mps,
+                                             SensorConfig().wheel_speed_resolution_mps, 0.1)[1]
+    assert clean["speed_rate_noise_var_m2ps4"] == pytest.approx(expected, rel=0.15)

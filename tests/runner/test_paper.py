@@ -199,7 +199,8 @@ def _mass_diagnostics_stub(value: float) -> pd.DataFrame:
 def _slope_diagnostics_stub(case) -> pd.DataFrame:
     rows = [("motion", "straight R > 1000 m"), ("motion", "turning R ≤ 250 m"), ("braking", "not braking"),
             ("braking", "braking"), ("faults", "clean"), ("faults", "fault active")]
-    table = pd.DataFrame(rows, columns=["condition", "bin"]).assign(n_samples=100, kinematic_error_rms_deg=0.1)
+    table = pd.DataFrame(rows, columns=["condition", "bin"]).assign(n_samples=100, kinematic_error_rms_deg=0.1,
+                                                                   speed_rate_noise_var_m2ps4=0.02)
     for e in case.estimators:
         table[f"{e}.slope_rmse_deg"] = 0.5
     return table.assign(**{"imm_ckf.p_kinematic_mean": 0.3, "imm_ckf_tuned.p_kinematic_mean": 0.4})
