@@ -34,7 +34,7 @@ import multiprocessing
 import os
 import shutil
 import traceback
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -225,13 +225,12 @@ def execute_batch(
         shutil.rmtree(item.run_dir, ignore_errors=True)  # a clean restart: no files of an older run remain
     if todo:
         own = executor is None
-        executor = executor or _pool(min(workers, len(todo)))
+        workers = min(workers, len(todo))
+        executor = executor or _pool(workers)
         bar = tqdm(total=len(items), initial=len(items) - len(todo), unit="run", disable=not progress,
                    dynamic_ncols=True)
         try:
-            futures = {executor.submit(run_item, item): item for item in todo}
-            for future in as_completed(futures):
-                item = futures[future]
+            for item, future in _run_all(executor, todo, workers if own else len(todo)):
                 try:
                     failure = future.result()
                 except Exception as err:  # noqa: BLE001 (the worker itself died: a crashed process, a lost Dask worker)
@@ -252,6 +251,30 @@ def execute_batch(
     link_dataset(out_dir, complete)
     write_json(out_dir / "batch.json", {"runs": [_batch_record(item, failed) for item in items]})
     return outcome
+
+
+def _run_all(executor: Executor, items: list[BatchItem], in_flight: int) -> Iterator[tuple[BatchItem, Future]]:
+    """Submit the items, at most ``in_flight`` at a time, and yield each with its future as it finishes.
+
+    Keeping no more runs submitted than there are workers means that a stopped
+    batch (Ctrl-C) has no queued run left to start while the pool shuts down.
+    """
+    queue = iter(items)
+    pending: dict[Future, BatchItem] = {}
+
+    def submit_next() -> None:
+        item = next(queue, None)
+        if item is not None:
+            pending[executor.submit(run_item, item)] = item
+
+    for _ in range(max(in_flight, 1)):
+        submit_next()
+    while pending:
+        done, _ = wait(pending, return_when=FIRST_COMPLETED)
+        for future in done:
+            item = pending.pop(future)
+            submit_next()
+            yield item, future
 
 
 def _batch_record(item: BatchItem, failed: set[str]) -> dict:

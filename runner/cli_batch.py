@@ -3,10 +3,28 @@
 from __future__ import annotations
 
 import argparse
-from contextlib import nullcontext
+import signal
+import sys
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
+from typing import Iterator
 
 from analysis.summary import fleet_table, format_fleet_table
+from runner.exit_codes import EXIT_INTERRUPTED
+
+
+@contextmanager
+def _sigterm_stops() -> Iterator[None]:
+    """SIGTERM stops the batch as Ctrl-C does (the pool shuts down: no run is left without its parent)."""
+
+    def stop(_signum, _frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
@@ -17,9 +35,14 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     out = Path(args.out)
     items = plan_batch(args.experiments or [None], args.seeds, out)
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} worker processes"
-    with dask_executor(args.scheduler) if args.scheduler else nullcontext() as executor:
-        print(f"massgrade: {len(items)} runs on {where} -> {out}")
-        outcome = execute_batch(items, out, executor=executor, workers=args.workers, progress=True)
+    try:
+        with _sigterm_stops(), dask_executor(args.scheduler) if args.scheduler else nullcontext() as executor:
+            print(f"massgrade: {len(items)} runs on {where} -> {out}")
+            outcome = execute_batch(items, out, executor=executor, workers=args.workers, progress=True)
+    except KeyboardInterrupt:
+        print("\nmassgrade: batch stopped; the runs complete so far are kept, the same command resumes it",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     print(f"massgrade: ran {len(outcome.ran)} runs ({len(outcome.failures)} failed), skipped "
           f"{len(outcome.skipped)} already complete with the same config hash")
     for name in outcome.changed:

@@ -6,6 +6,10 @@ import json
 import multiprocessing
 import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from concurrent.futures import ProcessPoolExecutor
 
 import pandas as pd
@@ -187,3 +191,23 @@ def test_a_dask_cluster_with_threaded_workers_is_refused():
         with pytest.raises(ValueError, match="several threads.*--nthreads 1"):
             with dask_executor(cluster.scheduler_address):
                 pass
+
+
+def test_a_terminated_batch_keeps_its_complete_runs_and_resumes(pool, tmp_path):
+    experiment = tmp_path / "three.toml"
+    experiment.write_text(TINY.replace("seed = [1, 2]", "seed = [1, 2, 3]"))
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "runner.cli", "batch", str(experiment), "--out", str(out), "--workers", "1"]
+    batch = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = out / "tiny-seed1"
+    deadline = time.monotonic() + 120
+    while completed_hash(first) is None and batch.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    batch.send_signal(signal.SIGTERM)
+    _, err = batch.communicate(timeout=120)
+    assert batch.returncode == 130 and "the same command resumes it" in err
+    kept = [i for i in plan_batch([str(experiment)], None, out) if is_complete(i)]
+    assert 1 <= len(kept) < 3  # the first run, perhaps the one in flight; not the last
+    resumed = execute_batch(plan_batch([str(experiment)], None, out), out, executor=pool)
+    assert resumed.skipped == [i.name for i in kept] and len(resumed.ran) == 3 - len(kept)
+    assert not resumed.failures and set(resumed.summary["run"]) == {"tiny-seed1", "tiny-seed2", "tiny-seed3"}
