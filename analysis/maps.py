@@ -251,6 +251,7 @@ def run_map(
     bin_m: float | None = None,
     metric: str = "rmse",
     segment_m: float = SEGMENT_M,
+    per_estimator: bool | None = None,
 ) -> MapResult:
     """What ``massgrade map`` does: the tables, the edgeData file and the PNGs (module docstring).
 
@@ -261,8 +262,7 @@ def run_map(
         Default: every route of the scenario, every estimator of the run.
         The tables hold every selected estimator; the network and
         along-route PNGs those that estimate ``quantity``, the elevation
-        profiles those that estimate slope.  Estimators named here also get
-        a network PNG each.
+        profiles those that estimate slope.
     out_dir : path, optional
         Default ``<run_dir>/maps``.
     quantity : {"slope", "mass"}
@@ -273,6 +273,8 @@ def run_map(
         What colours the network (:data:`METRICS`).
     segment_m : float
         Segment length of ``segments.csv`` and the elevation profiles, m.
+    per_estimator : bool, optional
+        Also one network PNG per estimator (default: when ``estimators`` are named).
 
     Raises
     ------
@@ -311,8 +313,8 @@ def run_map(
     run_id = read_json(run_dir, "experiment.json").get("run_id", run_dir.name)
     written.append(write_edgedata(result_tables["edges.csv"], out / "edgedata.xml", 0.0, float(manifest["last_t_s"]),
                                   run_id, float(manifest["step_s"]) * int(manifest["record_every"])))
-    written += _network_pngs(scenario, edges, result_tables["edges.csv"], plotted, estimators is not None, quantity,
-                             metric, run_id, out)
+    by_name = estimators is not None if per_estimator is None else per_estimator
+    written += _network_pngs(scenario, edges, result_tables["edges.csv"], plotted, by_name, quantity, metric, run_id, out)
     slope_estimators = [v for v, qs in scored.variants.items() if "slope" in qs]
     for route in chosen_routes:
         on_route = (steps["route"] == route).to_numpy()
@@ -330,9 +332,14 @@ def run_map(
 
 
 def write_maps(run_dir: str | Path, out_dir: str | Path | None = None, estimators: list[str] | None = None,
-               metric: str = "rmse", quantity: str = "slope") -> list[Path]:
-    """The maps of a run for a report: :func:`run_map` with the defaults; returns the PNGs it wrote."""
-    return run_map(run_dir, estimators=estimators, out_dir=out_dir, quantity=quantity, metric=metric).pngs
+               metric: str = "rmse", quantity: str = "slope", per_estimator: bool = False) -> list[Path]:
+    """The maps of a run for a report: :func:`run_map` (every route, default segments); returns the PNGs it wrote.
+
+    Without ``per_estimator`` the network is drawn only as small multiples
+    (and their detail), not once more per estimator.
+    """
+    return run_map(run_dir, estimators=estimators, out_dir=out_dir, quantity=quantity, metric=metric,
+                   per_estimator=per_estimator).pngs
 
 
 def format_edge_table(table: pd.DataFrame, quantity: str = "slope") -> str:

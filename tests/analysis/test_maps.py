@@ -201,12 +201,16 @@ def test_the_true_slope_integrated_per_segment_reproduces_the_designed_altitude(
 
 
 def test_bias_map_and_mass_map(tiny_run, tmp_path):
-    written = write_maps(tiny_run, tmp_path, ["mffrls"], metric="bias", quantity="mass")
+    written = write_maps(tiny_run, tmp_path, ["mffrls"], metric="bias", quantity="mass", per_estimator=True)
     assert [p.name for p in written] == ["network_mass_bias.png", "network_mass_bias_detail.png",
                                          "network_mass_bias_mffrls.png"] + \
         [f"along_{r}.png" for r in Scenario.from_dir(tiny_run / "scenario").routes]
-    counts = write_maps(tiny_run, tmp_path, metric="n_trucks")
-    assert counts[0].name == "network_slope_n_trucks.png" and not (tmp_path / "network_slope_n_trucks_imm_ckf.png").exists()
+    counts = write_maps(tiny_run, tmp_path, metric="n_trucks", per_estimator=True)  # a count: one panel, no copies
+    assert [p.name for p in counts[:2]] == ["network_slope_n_trucks.png", "network_slope_n_trucks_detail.png"]
+    assert not list(tmp_path.glob("network_slope_n_trucks_imm_ckf*.png"))
+    named = write_maps(tiny_run, tmp_path, ["imm_ckf"], metric="p95")  # the report's call: no per-estimator copy
+    assert [p.name for p in named[:2]] == ["network_slope_p95.png", "network_slope_p95_detail.png"]
+    assert named[2].name.startswith("elevation_")
 
 
 def test_bad_input_names_what_is_available(tiny_run, tmp_path):
