@@ -220,17 +220,20 @@ def condition_truck_scores(
     pairs = [(v, q) for v, qs in variants.items() for q in qs]
     errors = pd.DataFrame({pair: estimate_errors(steps, *pair) for pair in pairs}, index=steps.index)
     errors.columns = pd.MultiIndex.from_tuples(pairs, names=["estimator", "quantity"])
+    moments = pd.concat({"bias": errors, "mse": errors**2}, axis=1)
+    absolute = errors.abs()
     truck = steps["truck_id"].astype("category").rename("truck_id")  # categorical: fast grouping
     parts = []
     for family in conditions.families:
         by = [truck, labels[family].rename("label")]
-        metrics = {
+        means = moments.groupby(by, observed=True).mean()
+        wide = pd.concat({
             "n_samples": errors.groupby(by, observed=True).count(),
-            "rmse": np.sqrt((errors**2).groupby(by, observed=True).mean()),
-            "bias": errors.groupby(by, observed=True).mean(),
-            "p95_abs_error": errors.abs().groupby(by, observed=True).quantile(0.95),
-        }
-        long = pd.concat({name: table.stack(["estimator", "quantity"]) for name, table in metrics.items()}, axis=1)
+            "rmse": np.sqrt(means["mse"]),
+            "bias": means["bias"],
+            "p95_abs_error": absolute.groupby(by, observed=True).quantile(0.95),
+        }, axis=1)
+        long = wide.stack(["estimator", "quantity"])
         part = long[long["n_samples"] > 0].reset_index()
         parts.append(part.assign(condition=family, family_rank=len(parts), label_rank=part["label"].cat.codes,
                                  label=part["label"].astype(str)))
