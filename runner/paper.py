@@ -266,6 +266,18 @@ def _paper_value(case: PaperCase, load: float, estimator: str) -> float:
     return (case.paper or {}).get(load, {}).get(estimator, np.nan)
 
 
+def case_rows(summary: pd.DataFrame, case: PaperCase) -> pd.DataFrame:
+    """The summary rows of the case's runs, quantity and estimators, with a ``sensors`` column.
+
+    A row's run is told by its ``run_id`` = ``<experiment name>-<hash>``.
+    """
+    names = {experiment_name(case.case, s): s for s in SENSOR_SETTINGS}
+    summary = summary.reset_index(drop=True)
+    experiment = summary["run_id"].str.rsplit("-", n=1).str[0]
+    return summary[experiment.isin(names) & (summary["quantity"] == case.quantity)
+                   & summary["estimator"].isin(case.estimators)].assign(sensors=experiment.map(names))
+
+
 def case_table(summary: pd.DataFrame, case: PaperCase) -> pd.DataFrame:
     """One paper table from a pooled summary.
 
@@ -288,11 +300,7 @@ def case_table(summary: pd.DataFrame, case: PaperCase) -> pd.DataFrame:
     ValueError
         A run holds two trucks with the same load (a row would be ambiguous).
     """
-    names = {experiment_name(case.case, s): s for s in SENSOR_SETTINGS}
-    summary = summary.reset_index(drop=True)
-    experiment = summary["run_id"].str.rsplit("-", n=1).str[0]
-    rows = summary[experiment.isin(names) & (summary["quantity"] == case.quantity)
-                   & summary["estimator"].isin(case.estimators)].assign(sensors=experiment.map(names))
+    rows = case_rows(summary, case)
     duplicated = rows.duplicated(["sensors", "load_kg", "estimator"])
     if duplicated.any():
         first = rows[duplicated].iloc[0]
@@ -365,14 +373,11 @@ def long_table(summary: pd.DataFrame, cases: tuple[PaperCase, ...] = PAPER_CASES
     ValueError
         As :func:`case_table`.
     """
-    summary = summary.reset_index(drop=True)
     parts = []
     for case in cases:
         table = case_table(summary, case)
-        names = {experiment_name(case.case, s): s for s in SENSOR_SETTINGS}
-        experiment = summary["run_id"].str.rsplit("-", n=1).str[0]
-        trucks = (summary[experiment.isin(names)].assign(sensors=experiment.map(names))
-                  .drop_duplicates(["sensors", "load_kg"]).set_index(["sensors", "load_kg"])[["truck_id", "run_id"]])
+        trucks = (case_rows(summary, case).drop_duplicates(["sensors", "load_kg"])
+                  .set_index(["sensors", "load_kg"])[["truck_id", "run_id"]])
         for (sensors, load), row in table.iterrows():
             for estimator in case.estimators:
                 parts.append({"table": case.table, "load_kg": load, "estimator": estimator,
