@@ -59,6 +59,16 @@ def complete_run_dirs(batch_dir: str | Path) -> list[Path]:
     return [Path(batch_dir) / name for name in runs.loc[runs["status"] == "complete", RUN_COLUMN]]
 
 
+def is_batch_dir(path: str | Path) -> bool:
+    """The directory is a batch directory (it holds ``batch.json``), not a run directory."""
+    return (Path(path) / "batch.json").is_file()
+
+
+def expand_run_dirs(paths: list[str | Path]) -> list[Path]:
+    """Run directories for commands that take RUN_DIR ...: a batch directory stands for its complete runs."""
+    return [run for path in paths for run in (complete_run_dirs(path) if is_batch_dir(path) else [Path(path)])]
+
+
 def read_batch_summary(batch_dir: str | Path) -> pd.DataFrame:
     """Every complete run's summary, one row per (run, truck, estimator, quantity), ``run`` column first."""
     return _read(batch_dataset(batch_dir, "summary"), None, None, batch_dir)

@@ -17,7 +17,7 @@ import pyarrow.dataset as ds
 import pytest
 from dask.distributed import LocalCluster
 
-from analysis.dataset import batch_runs, complete_run_dirs, read_batch_steps, read_batch_summary
+from analysis.dataset import batch_runs, complete_run_dirs, expand_run_dirs, read_batch_steps, read_batch_summary
 from analysis.runs import chunk_paths, read_steps
 from runner.batch import BatchFailedError, completed_hash, dask_executor, execute_batch, is_complete, plan_batch, run_batch
 from runner.cli import main
@@ -123,6 +123,7 @@ def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch):
     with pytest.raises(ValueError, match="no column 'mass'"):
         read_batch_steps(out, columns=["mass"])
     assert complete_run_dirs(out) == [i.run_dir for i in items]
+    assert expand_run_dirs([out, items[0].run_dir]) == [items[0].run_dir, items[1].run_dir, items[0].run_dir]
 
 
 def test_a_failing_run_is_recorded_and_the_others_complete(tiny_file, pool, tmp_path, capsys):
