@@ -32,13 +32,11 @@ intervals (:func:`analysis.summary.fleet_means`) join the pooled table
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 
-from analysis.samples import ERROR_UNITS, accuracy_table, metric_column
 from analysis.document import format_number
+from analysis.samples import ERROR_UNITS, accuracy_table, metric_column
 from analysis.summary import QUANTITIES, estimate_errors, format_interval
 
 #: Step columns the labels are made from (besides the truck facts every scored sample carries).

@@ -12,7 +12,6 @@ samples, so its bins' counts add up to them and their pooled RMSE,
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
