@@ -167,10 +167,12 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
 
     doc.heading("Fleet table")
     doc.paragraph("Per estimator: `mass_rmse_kg` pooled over all scored samples; the other columns are means over "
-                  "trucks with a 95 % bootstrap CI over trucks (`t_conv_5pct_s` over the trucks whose mass settled "
-                  "within 5 %); `converged_5pct` = share of trucks whose mass error stayed within 5 % over their last "
-                  "window; `gated_share` = share of present measurements the variant rejected.")
-    doc.table(fleet_cells(fleet_table(summary, seed=seed)))
+                  "trucks with a 95 % bootstrap CI over trucks (`t_conv_5pct_s`: time until the mass error "
+                  "settled within ±5 %, over the trucks where it did); `converged_5pct` = share of trucks whose mass error stayed within 5 % over their last "
+                  "window; `gated_share` = share of the recorded steps on which the variant rejected a present "
+                  "measurement (supervision or χ² gate).")
+    cells = fleet_cells(fleet_table(summary, seed=seed))
+    doc.table(cells, align="ll" + "r" * (cells.shape[1] - 2))
 
     comparison = compare_variants(summary, seed=seed)
     written += write_comparison(comparison, out)
