@@ -177,12 +177,12 @@ def _check_range(column: str, values: np.ndarray, low: float, high: float, why: 
 def _check_time(time_s: np.ndarray, source: str) -> None:
     if not np.isfinite(time_s).all():
         row = int(np.flatnonzero(~np.isfinite(time_s))[0])
-        raise LogError(f"{source}: column 'time_s' row {row}: {time_s[row]!r} (every row needs a time)")
+        raise LogError(f"{source}: column 'time_s' row {row}: {time_s[row]:g} (every row needs a finite time)")
     steps = np.diff(time_s)
     if (steps <= 0).any():
         row = int(np.flatnonzero(steps <= 0)[0]) + 1
         raise LogError(f"{source}: column 'time_s' is not strictly increasing at row {row} "
-                       f"({time_s[row]!r} after {time_s[row - 1]!r}); sort the log by time and drop repeated samples")
+                       f"({time_s[row]:.9g} after {time_s[row - 1]:.9g}); sort the log by time and drop repeated samples")
 
 
 def segment_starts(time_s: np.ndarray, max_gap_s: float) -> np.ndarray:
