@@ -7,7 +7,8 @@ Layout of an experiment file (every table optional; see
     seed = 1                  # seeds fleet, SUMO, sensors and faults
 
     [run]                     # RunConfig
-    [network]                 # spec = "default" | "path/to/spec.toml"  (sumo_net.NetworkSpec)
+    [network]                 # spec = "default" | "path/to/spec.toml"  (sumo_net.NetworkSpec),
+                              # or net = "own.net.xml" + routes = {name = [edges]} (sumo_net.user_scenario)
     [fleet]                   # sumo_net.FleetSpec
     [sensors]                 # runner.sensors.SensorConfig
     [[faults]]                # runner.faults.FaultSpec, one table per fault
@@ -42,6 +43,7 @@ from runner.faults import FaultSpec, paper_faults
 from runner.sensors import SensorConfig
 from sumo_net.fleet import FleetSpec
 from sumo_net.spec import NetworkSpec
+from sumo_net.user_scenario import UserNetworkSpec
 
 #: Top-level keys of one experiment.
 TOP_KEYS = {"name", "seed", "run", "network", "fleet", "sensors", "faults", "estimators", "scoring"}
@@ -151,9 +153,11 @@ class Experiment:
     name : str
     seed : int
     run : RunConfig
-    network : NetworkSpec
+    network : NetworkSpec or UserNetworkSpec
+        A designed network (``[network] spec``) or a user's ``.net.xml``
+        (``[network] net`` and ``routes``, :mod:`sumo_net.user_scenario`).
     network_source : str
-        ``"default"`` or the path of the network spec file.
+        ``"default"``, the path of the network spec file or of the user's net.
     fleet : FleetSpec
     sensors : SensorConfig
     faults : list of FaultSpec
@@ -171,7 +175,7 @@ class Experiment:
     name: str
     seed: int
     run: RunConfig
-    network: NetworkSpec
+    network: NetworkSpec | UserNetworkSpec
     network_source: str
     fleet: FleetSpec
     sensors: SensorConfig
@@ -193,15 +197,16 @@ class Experiment:
         """SHA-256 (hex) of the resolved configuration, what a batch compares to skip a run.
 
         It covers the validated values (defaults filled in, the network spec
-        file's content, the faults ``"paper"`` stands for) rather than the
-        text, so an edit that changes what runs changes the hash, and one that
-        only spells the same thing differently does not.
+        file's content or the user's net file's hash, the faults ``"paper"``
+        stands for) rather than the text, so an edit that changes what runs
+        changes the hash, and one that only spells the same thing differently
+        does not.
         """
         resolved = {
             "name": self.name,
             "seed": self.seed,
             "run": dataclasses.asdict(self.run),
-            "network": {k: v for k, v in dataclasses.asdict(self.network).items() if k != "source"},
+            "network": {k: v for k, v in dataclasses.asdict(self.network).items() if k not in ("source", "net_file")},
             "fleet": dataclasses.asdict(self.fleet),
             "sensors": dataclasses.asdict(self.sensors),
             "faults": [dataclasses.asdict(f) for f in self.faults],
@@ -252,11 +257,18 @@ def _dataclass_from(cls: type, table: dict, source: str, where: str):
         raise ExperimentError(f"{source}: {where} {err}") from None
 
 
-def _network(doc: dict, source: str, base: Path) -> tuple[NetworkSpec, str]:
+def _network(doc: dict, source: str, base: Path) -> tuple[NetworkSpec | UserNetworkSpec, str]:
     table = _table(doc, "network", source)
+    if "net" in table:
+        try:
+            network = UserNetworkSpec.validate(table, source, base)
+        except FileNotFoundError as err:
+            raise ExperimentError(str(err)) from None
+        return network, str(network.net_file)
     unknown = sorted(set(table) - {"spec"})
     if unknown:
-        raise ExperimentError(f"{source}: [network] unknown key {unknown[0]!r} (= {table[unknown[0]]!r}; allowed: spec)")
+        raise ExperimentError(f"{source}: [network] unknown key {unknown[0]!r} (= {table[unknown[0]]!r}; "
+                              "allowed: spec, or net and routes for your own .net.xml)")
     spec = table.get("spec", "default")
     if not isinstance(spec, str):
         raise ExperimentError(f"{source}: [network] spec = {spec!r} must be 'default' or a file path")

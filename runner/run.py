@@ -19,7 +19,8 @@ from runner.experiment import Experiment
 from runner.loop import LoopOutcome, simulate
 from runner.vehicle import nominal_vehicle
 from sumo_net.fleet import FleetEntry, read_fleet
-from sumo_net.scenario import Scenario, build_scenario
+from sumo_net.scenario import Scenario
+from sumo_net.user_scenario import scenario_for
 
 
 @dataclass
@@ -72,7 +73,7 @@ def _experiment_record(experiment: Experiment) -> dict:
 
 def prepare_scenario(experiment: Experiment, run_dir: Path) -> Scenario:
     """Build the experiment's scenario into ``run_dir/scenario``."""
-    return build_scenario(experiment.network, experiment.fleet, experiment.seed, run_dir / "scenario")
+    return scenario_for(experiment.network, experiment.fleet, experiment.seed, run_dir / "scenario")
 
 
 def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True, resume: bool = False) -> RunResult:

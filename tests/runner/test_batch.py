@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import multiprocessing
 import os
 import shutil
@@ -212,3 +213,23 @@ def test_a_terminated_batch_keeps_its_complete_runs_and_resumes(pool, tmp_path):
     resumed = execute_batch(plan_batch([str(experiment)], None, out), out, executor=pool)
     assert resumed.skipped == [i.name for i in kept] and len(resumed.ran) == 3 - len(kept)
     assert not resumed.failures and set(resumed.summary["run"]) == {"tiny-seed1", "tiny-seed2", "tiny-seed3"}
+
+
+def test_an_experiment_runs_on_a_users_own_net(straight_grade_net, pool, tmp_path):
+    grade = 0.04
+    shutil.copy(straight_grade_net(grade), tmp_path / "grade.net.xml")
+    experiment = tmp_path / "own.toml"
+    experiment.write_text(TINY.replace('name = "tiny"', 'name = "own"').replace("seed = [1, 2]", "seed = [1]")
+                          + '[network]\nnet = "grade.net.xml"\nroutes = { climb = ["climb"] }\n')
+    out = tmp_path / "out"
+    outcome = execute_batch(plan_batch([str(experiment)], None, out), out, executor=pool)
+    assert not outcome.failures and outcome.ran == ["own-seed1"]
+    run_dir = out / "own-seed1"
+    steps = read_steps(run_dir, columns=["true.slope_rad", "truck_id"])
+    assert steps["truck_id"].nunique() == 2 and len(steps) > 100
+    assert abs(steps["true.slope_rad"] - math.atan(grade)).max() < 1e-6  # SUMO's getSlope on the user's grade
+    truth = pd.read_csv(run_dir / "scenario" / "grade.truth.csv")
+    assert set(truth["route"]) == {"climb"} and abs(truth["grade_pct"] - 100 * grade).max() < 1e-9
+    geometry = pd.read_csv(run_dir / "scenario" / "grade.geometry.csv")
+    assert geometry[["route", "route_class", "loop"]].values.tolist() == [["climb", "user", False]]
+    assert set(outcome.summary["route"]) == {"climb"}

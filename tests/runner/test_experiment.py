@@ -160,3 +160,26 @@ def test_config_hash_covers_the_network_spec_files_content(tmp_path):
 def test_one_experiment_is_not_a_grid():
     with pytest.raises(ExperimentError, match=r"g\.toml: has a \[grid\].*massgrade batch"):
         parse_experiment({"grid": {"seed": [1, 2]}}, "g.toml", Path.cwd())
+
+
+def test_a_users_net_is_validated_and_hashed_by_its_content(tmp_path):
+    net = tmp_path / "mine.net.xml"
+    net.write_text("<net/>\n")
+    doc = {"network": {"net": "mine.net.xml", "routes": {"up": ["e1", "e2"]}}}
+    experiment = parse_experiment(doc, "u.toml", tmp_path)
+    assert experiment.network.net_file == net.resolve() and experiment.network_source == str(net.resolve())
+    assert experiment.network.routes == (("up", ("e1", "e2")),) and experiment.network.name == "mine"
+    before = experiment.config_hash
+    net.write_text("<net version='2'/>\n")
+    assert parse_experiment(doc, "u.toml", tmp_path).config_hash != before
+    bad = [
+        ({"net": "gone.net.xml", "routes": {"up": ["e1"]}}, ["u.toml", "net", "'gone.net.xml'", "not found"]),
+        ({"net": "mine.net.xml", "routes": ["e1"]}, ["u.toml", "routes", "['e1']", "route name"]),
+        ({"net": "mine.net.xml", "routes": {"up": []}}, ["routes.up", "[]"]),
+        ({"net": "mine.net.xml", "routes": {"up": ["e1"]}, "spec": "x"}, ["unknown key 'spec'", "net, routes"]),
+        ({"net": "mine.xml", "routes": {"up": ["e1"]}}, ["net = 'mine.xml'", ".net.xml"]),
+    ]
+    for table, parts in bad:
+        with pytest.raises(ExperimentError) as caught:
+            parse_experiment({"network": table}, "u.toml", tmp_path)
+        assert all(part in str(caught.value) for part in parts), str(caught.value)

@@ -45,7 +45,7 @@ def test_every_key_of_every_table_is_in_the_file_with_a_comment(written):
         "scoring": {f.name for f in dataclasses.fields(ScoringConfig)},
         "sensors": {f.name for f in dataclasses.fields(SensorConfig)},
         "fleet": set(FLEET_KEYS),  # FleetSpec's fields parsed from them (classes -> class_shares, ...)
-        "network": {"spec"},
+        "network": {"spec", "net", "routes"},
     }
     for table, keys in expected.items():
         lines = [line for line in sections[table].splitlines() if re.match(r"^(# (e\.g\. )?)?\w+ = ", line)]
