@@ -8,7 +8,10 @@ that the parent can read the child's peak resident set size from the kernel,
 ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` (KiB on Linux), which
 covers everything the run holds at its worst moment: libsumo, the recorder's
 two row buffers (``[run] rows_per_chunk``), the pickled checkpoints and the
-final scoring.
+final scoring.  To tell the phases apart, the parent also samples the child's
+``VmRSS`` (``/proc/<pid>/status``) twice a second together with the run's
+``manifest.json`` status: ``running`` while the loop records, then the
+scoring of the finished run.
 
 The trucks drive on :func:`runner.bench.bench_network` (copies of the
 default ``rolling`` loop road, :data:`runner.bench.TRUCKS_PER_LOOP` trucks
@@ -26,10 +29,12 @@ import argparse
 import dataclasses
 import json
 import math
+import re
 import resource
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -67,24 +72,47 @@ def _child(run_dir: Path, n_trucks: int, duration_s: float) -> int:
     return 0
 
 
+def _sample_rss(process: subprocess.Popen, manifest: Path, peaks: dict, interval_s: float = 0.5) -> None:
+    """Keep the largest VmRSS of ``process`` per phase in ``peaks`` ("recording" / "scoring"), bytes."""
+    status = Path(f"/proc/{process.pid}/status")
+    while process.poll() is None:
+        try:
+            rss = int(re.search(r"VmRSS:\s+(\d+) kB", status.read_text()).group(1)) * 1024
+            recording = not manifest.is_file() or json.loads(manifest.read_text())["status"] == "running"
+        except (OSError, AttributeError, ValueError):  # the child is exiting, or a file is being replaced
+            time.sleep(interval_s)
+            continue
+        phase = "recording" if recording else "scoring"
+        peaks[phase] = max(peaks[phase], rss)
+        time.sleep(interval_s)
+
+
 def measure(n_trucks: int, duration_s: float, workdir: Path) -> dict:
-    """Run the experiment in a child process; its peak RSS, truck-steps and wall time.
+    """Run the experiment in a child process; its peak RSS (overall and per phase), truck-steps and wall time.
 
     Returns
     -------
     dict
-        ``peak_rss_bytes``, ``truck_steps``, ``wall_s``, ``returncode``.
+        ``peak_rss_bytes`` (kernel, whole child), ``recording_bytes`` and
+        ``scoring_bytes`` (sampled peaks per phase), ``truck_steps``,
+        ``wall_s``, ``returncode``.
     """
     run_dir = workdir / "run"
     command = [sys.executable, "-m", "runner.bench_memory", "--child", str(run_dir),
                "--trucks", str(n_trucks), "--duration-s", str(duration_s)]
+    peaks = {"recording": 0, "scoring": 0}
     t0 = time.perf_counter()
-    returncode = subprocess.run(command, check=False).returncode
+    process = subprocess.Popen(command)
+    sampler = threading.Thread(target=_sample_rss, args=(process, run_dir / "manifest.json", peaks), daemon=True)
+    sampler.start()
+    returncode = process.wait()
     wall_s = time.perf_counter() - t0
+    sampler.join()
     peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     run_json = run_dir / "run.json"
     truck_steps = json.loads(run_json.read_text())["truck_steps"] if run_json.is_file() else 0
-    return {"peak_rss_bytes": peak_kib * 1024, "truck_steps": truck_steps, "wall_s": wall_s,
+    return {"peak_rss_bytes": peak_kib * 1024, "recording_bytes": peaks["recording"],
+            "scoring_bytes": peaks["scoring"], "truck_steps": truck_steps, "wall_s": wall_s,
             "returncode": returncode}
 
 
@@ -107,7 +135,9 @@ def main(argv: list[str] | None = None) -> int:
             result = measure(args.trucks, args.duration_s, Path(tmp))
     ok = result["returncode"] == 0 and result["peak_rss_bytes"] <= LIMIT_BYTES
     print(f"peak_rss_mb={result['peak_rss_bytes'] / 1e6:.0f} limit_mb={LIMIT_BYTES / 1e6:.0f} "
-          f"truck_steps={result['truck_steps']} wall_s={result['wall_s']:.0f} {'PASS' if ok else 'FAIL'}")
+          f"truck_steps={result['truck_steps']} wall_s={result['wall_s']:.0f} "
+          f"recording_mb={result['recording_bytes'] / 1e6:.0f} scoring_mb={result['scoring_bytes'] / 1e6:.0f} "
+          f"{'PASS' if ok else 'FAIL'}")
     return 0 if ok else 1
 
 

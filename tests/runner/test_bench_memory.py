@@ -1,0 +1,23 @@
+"""The memory bench: its experiment, and the child's peak RSS read back in the right units."""
+
+import math
+
+from runner.bench import TRUCKS_PER_LOOP
+from runner.bench_memory import measure, memory_experiment
+from runner.experiment import load_experiment
+
+
+def test_memory_experiment_is_the_default_one_on_enough_loop_roads():
+    experiment = memory_experiment(500, 3600.0)
+    assert experiment.fleet.n_trucks == 500 and experiment.run.duration_s == 3600.0
+    assert len(experiment.network.routes) == math.ceil(500 / TRUCKS_PER_LOOP)
+    assert experiment.estimators == load_experiment(None).estimators  # the default estimator set
+    assert experiment.fleet.loop_repeats * 7000.0 > 25.0 * 3600.0  # laps enough to stay on the road
+
+
+def test_measure_reports_the_childs_run_and_a_peak_above_every_sample(tmp_path):
+    result = measure(20, 20.0, tmp_path)
+    assert result["returncode"] == 0
+    assert 0 < result["truck_steps"] <= 20 * 200
+    sampled = max(result["recording_bytes"], result["scoring_bytes"])
+    assert 50e6 < sampled <= result["peak_rss_bytes"] < 2e9  # kernel peak (KiB → bytes) ≥ any VmRSS sample
