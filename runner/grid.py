@@ -18,13 +18,15 @@ axis value on its own (so an error names the grid key and the value), then
 every combination.
 
 A point is named ``<name>-seed<seed>`` followed by ``-<key>_<value>`` for
-every other axis (``<key>`` is the last part of the dotted key, or the whole
-key where two axes end alike), the value written with letters, digits, ``.``, ``+`` and
-``-`` only (other runs of characters become ``_``; a value longer than 32
-characters is cut and completed by 8 hex digits of its hash), e.g.
-``study-seed2-load_kg_0_3000_5000-wheel_speed_noise_mps_0.05-gate_0.0_9.21``.  The name depends only on the
-point, not on its position in the grid, so a point keeps its directory when
-values are added to an axis.
+every other axis.  ``<key>`` is the last part of the dotted key, or the
+whole key where two axes end alike; the value is written with letters,
+digits, ``.``, ``+`` and ``-`` only (other runs of characters become ``_``,
+an empty one ``empty``; a value longer than 32 characters is cut and
+completed by 8 hex digits of its hash).  The point above with seed 2, fixed
+loads, noise 0.05 and the second gate is
+``study-seed2-load_kg_0_3000_5000-wheel_speed_noise_mps_0.05-gate_0.0_9.21``.
+The name depends only on the point, not on its position in the grid, so a
+point keeps its directory when values are added to an axis.
 """
 
 from __future__ import annotations
