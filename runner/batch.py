@@ -184,6 +184,25 @@ def _record_failure(item: BatchItem, failure: RunFailure) -> None:
     })
 
 
+def _clear_run_dirs(items: list[BatchItem]) -> None:
+    """Remove the directories of runs about to (re)start, so no file of an older run remains.
+
+    Raises
+    ------
+    ValueError
+        A directory holds files but none of a run (``experiment.json``,
+        ``manifest.json``, ``run.json``): it is not removed, nor is any other.
+    """
+    for item in items:
+        run_dir = item.run_dir
+        if run_dir.is_dir() and any(run_dir.iterdir()) and not any(
+                (run_dir / name).exists() for name in ("experiment.json", "manifest.json", "run.json")):
+            raise ValueError(f"{run_dir}: exists and is not a massgrade run directory; the batch will not replace "
+                             "it (choose another --out or move it)")
+    for item in items:
+        shutil.rmtree(item.run_dir, ignore_errors=True)
+
+
 def _pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
 
@@ -221,8 +240,7 @@ def execute_batch(
     outcome.changed = [i.name for i in items if hashes[i.name] not in (None, i.experiment.config_hash)]
     todo = [i for i in items if i.name not in outcome.skipped]
     outcome.ran = [i.name for i in todo]
-    for item in todo:
-        shutil.rmtree(item.run_dir, ignore_errors=True)  # a clean restart: no files of an older run remain
+    _clear_run_dirs(todo)
     if todo:
         own = executor is None
         workers = min(workers, len(todo))

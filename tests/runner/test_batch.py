@@ -79,6 +79,11 @@ def test_plan_names_one_directory_per_grid_point_and_refuses_shared_ones(tiny_fi
     assert [i.experiment.seed for i in plan_batch([str(tiny_file)], [3, 4, 5], tmp_path)] == [3, 4, 5]
     with pytest.raises(ValueError, match="share the directory 'tiny-seed1'"):
         plan_batch([str(tiny_file), str(tiny_file)], None, tmp_path)
+    (tmp_path / "tiny-seed2").mkdir()
+    (tmp_path / "tiny-seed2" / "notes.txt").write_text("not a run")
+    with pytest.raises(ValueError, match="tiny-seed2: exists and is not a massgrade run directory"):
+        execute_batch(items, tmp_path)
+    assert (tmp_path / "tiny-seed2" / "notes.txt").is_file() and not (tmp_path / "tiny-seed1").exists()
 
 
 def test_batch_runs_every_point_and_pools_their_summaries(pool_batch):
