@@ -238,3 +238,18 @@ def test_an_experiment_runs_on_a_users_own_net(straight_grade_net, pool, tmp_pat
     geometry = pd.read_csv(run_dir / "scenario" / "grade.geometry.csv")
     assert geometry[["route", "route_class", "loop"]].values.tolist() == [["climb", "user", False]]
     assert set(outcome.summary["route"]) == {"climb"}
+
+
+def test_runs_with_different_estimators_read_back_as_one_dataset_with_the_union_of_columns(pool, tmp_path):
+    experiment = tmp_path / "variants.toml"
+    experiment.write_text(TINY.replace("seed = [1, 2]", 'seed = [1]\nestimators = [[{ name = "a", kind = "mffrls" }], '
+                                       '[{ name = "b", kind = "ffrls" }]]'))
+    out = tmp_path / "out"
+    outcome = execute_batch(plan_batch([str(experiment)], None, out), out, executor=pool)
+    assert not outcome.failures and len(outcome.ran) == 2
+    steps = read_batch_steps(out, columns=["t_s", "a.mass_kg", "b.mass_kg"])
+    for name, present, absent in zip(outcome.ran, ("a.mass_kg", "b.mass_kg"), ("b.mass_kg", "a.mass_kg")):
+        rows = steps[steps["run"] == name]
+        assert len(rows) == len(read_steps(out / name, columns=["t_s"])) > 0
+        assert rows[present].notna().any() and rows[absent].isna().all()
+    assert set(read_batch_summary(out)["estimator"]) == {"a", "b"}
