@@ -60,10 +60,9 @@ def test_a_bench_trucks_uniform_complete_log_gives_the_runs_estimates_and_scores
             if f"{spec.name}.{output}" in steps.columns:
                 np.testing.assert_allclose(estimates[f"{spec.name}.{suffix}"], steps[f"{spec.name}.{output}"] * scale,
                                            rtol=1e-9, atol=1e-9)
-    expected_columns = {"time_s"} | {f"{v}.{q}" for v, q in
-                                     [(c.rpartition(".")[0], {"mass_kg": "mass_kg", "slope_rad": "slope_deg"}[c.rpartition(".")[2]])
-                                      for c in steps.columns if c.endswith((".mass_kg", ".slope_rad")) and not c.startswith("true.")]}
-    assert set(estimates.columns) == expected_columns
+    recorded = {c.replace(".slope_rad", ".slope_deg") for c in steps.columns
+                if c.endswith((".mass_kg", ".slope_rad")) and not c.startswith("true.")}
+    assert set(estimates.columns) == {"time_s"} | recorded
     scores = pd.read_csv(out / "scores.csv")
     assert list(scores.columns) == ["estimator", "quantity", "rmse", "bias", "unit"]
     summary = pd.read_parquet(run_dir / "summary.parquet").query("truck_id == 'truck_001'")
