@@ -34,11 +34,17 @@ differences are d_i = x_{v,i} − x_{r,i} (negative: v is better on truck i):
 
 Several run directories pool their trucks (a truck is keyed by run and truck
 id); a batch directory (a pooled ``summary.parquet`` and no
-``experiment.json``) stands for all its runs.  A run given twice is refused.
+``experiment.json``) stands for all its runs.  A replay directory
+(``massgrade replay``) holds new variants on the trucks of its source run, so
+its trucks are keyed by the source run's id: ``compare RUN_DIR REPLAY_DIR``
+pairs the replayed variants with the recorded ones truck by truck.  The same
+(run, estimator) from two directories is refused: a run given twice, or a
+replay that kept a recorded variant's name.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -191,6 +197,9 @@ class PairedComparison:
 def read_summary(directory: str | Path) -> pd.DataFrame:
     """The scored trucks of a run directory, or of every run of a batch directory (its pooled summary).
 
+    A replay directory's rows carry the run id of the run it replayed (its
+    ``experiment.json`` ``replay.run_id``): they are the same trucks.
+
     Raises
     ------
     FileNotFoundError
@@ -200,30 +209,35 @@ def read_summary(directory: str | Path) -> pd.DataFrame:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: not found ({directory} holds no results: not a finished massgrade run "
                                 f"or batch directory)")
-    return pd.read_parquet(path)
+    summary = pd.read_parquet(path)
+    meta = Path(directory) / "experiment.json"
+    replayed = json.loads(meta.read_text()).get("replay") if meta.is_file() else None
+    return summary.assign(run_id=replayed["run_id"]) if replayed else summary
 
 
 def pooled_summary(run_dirs: list[str | Path]) -> pd.DataFrame:
-    """The summaries of several run or batch directories, one after the other.
+    """The summaries of several run, batch or replay directories, one after the other.
 
     Raises
     ------
     ValueError
-        The same run (run id) given twice, also inside a batch: its trucks
-        would be counted twice.
+        The same (run id, estimator) from two directories: a run given twice
+        (also inside a batch), or a replay variant named like a recorded one —
+        its trucks would be counted twice.
     FileNotFoundError
         A directory without results.
     """
     summaries = [read_summary(d) for d in run_dirs]
-    seen: dict[str, str] = {}
+    seen: dict[tuple[str, str], str] = {}
     repeated = []
     for summary, directory in zip(summaries, run_dirs):
-        for run_id in dict.fromkeys(summary["run_id"]):
-            if run_id in seen:
-                repeated.append(f"{run_id} ({seen[run_id]} and {directory})")
-            seen[run_id] = str(directory)
+        keys = dict.fromkeys(zip(summary["run_id"], summary["estimator"]))
+        repeated += [f"{estimator} of run {run_id} ({seen[run_id, estimator]} and {directory})"
+                     for run_id, estimator in keys if (run_id, estimator) in seen]
+        seen.update({key: str(directory) for key in keys})
     if repeated:
-        raise ValueError(f"run(s) given more than once: {', '.join(repeated)}")
+        raise ValueError(f"given more than once: {'; '.join(repeated)} — a run given twice, or a replay "
+                         f"variant that kept a recorded variant's name (rename it in the estimators file)")
     return pd.concat(summaries, ignore_index=True)
 
 

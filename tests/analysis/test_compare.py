@@ -36,6 +36,8 @@ from analysis.compare import (
 )
 from runner.cli import main
 from runner.experiment import parse_experiment
+from estimators.bank import VariantSpec
+from runner.replay import replay_run
 from runner.run import run_experiment
 
 
@@ -287,7 +289,7 @@ def test_pooled_runs_pair_every_truck_with_the_runs_own_summaries(two_runs):
 
 
 def test_compare_refuses_a_run_given_twice_and_the_same_estimator_twice(two_runs):
-    with pytest.raises(ValueError, match="given more than once: compare-"):
+    with pytest.raises(ValueError, match="given more than once: .* of run compare-"):
         compare_runs([two_runs[0], two_runs[0]], "imm_ckf", "ckf_kinematic")
     with pytest.raises(ValueError, match="got 'imm_ckf' twice"):
         compare_runs(two_runs, "imm_ckf", "imm_ckf")
@@ -315,7 +317,7 @@ def test_a_batch_directory_stands_for_all_its_runs_and_a_run_inside_it_counts_as
     separate = compare_variants(pooled_summary(two_runs), seed=2)
     pd.testing.assert_frame_equal(pooled.table, separate.table)
     assert pooled.n_runs == 2
-    with pytest.raises(ValueError, match="given more than once: compare-"):
+    with pytest.raises(ValueError, match="given more than once: .* of run compare-"):
         pooled_summary([batch, two_runs[1]])
 
 
@@ -353,3 +355,16 @@ def test_cli_compare_of_every_variant_writes_to_the_first_run_by_default_and_nam
     assert f"{two_runs[0]}: unknown metric 'median_error'; available: {', '.join(METRICS)}" in capsys.readouterr().err
     assert main(["compare", str(two_runs[0]), "--reference", "nobody", "--out", str(tmp_path)]) == 2
     assert "unknown reference 'nobody'" in capsys.readouterr().err
+
+
+def test_a_replay_pairs_its_new_variants_with_the_recorded_ones_on_the_same_trucks(two_runs, tmp_path):
+    faster = VariantSpec("ckf_kinematic_fast", "ckf_kinematic", {"process_noise": [0.95, 1e-3]})
+    replay = replay_run(two_runs[0], [faster], tmp_path / "replay").out_dir
+    c = compare_runs([two_runs[0], replay], "ckf_kinematic_fast", "ckf_kinematic")
+    recorded = pd.read_parquet(two_runs[0] / "summary.parquet")
+    assert c.result.n_trucks_ == recorded["truck_id"].nunique() == 4
+    assert set(c.pairs["run_id"]) == set(recorded["run_id"])
+    same_name = replay_run(two_runs[0], [VariantSpec("ckf_kinematic", "ckf_kinematic", {"process_noise": [0.95, 1e-3]})],
+                           tmp_path / "renamed_not").out_dir
+    with pytest.raises(ValueError, match="ckf_kinematic of run compare-.*kept a recorded variant's name"):
+        pooled_summary([two_runs[0], same_name])
