@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     compare = sub.add_parser("compare", help="variants ranked with CIs and paired per-truck tests, over one or more "
                                              "run or batch directories (CSV, Markdown, PNG)")
     compare.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run or batch directories (trucks pooled)")
-    compare.add_argument("--estimators", nargs="+", metavar="NAME",
+    compare.add_argument("--estimator", "--estimators", dest="estimators", nargs="+", metavar="NAME",
                          help="variants to compare (default: all; exactly two also prints the paired A-vs-B text)")
     compare.add_argument("--quantity", choices=("slope", "mass"), help="default: every quantity the variants share")
     compare.add_argument("--metric", nargs="+", default=["rmse"], metavar="METRIC",

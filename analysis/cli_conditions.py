@@ -19,6 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``conditions`` to the subcommands."""
     conditions = sub.add_parser("conditions", help="accuracy per driving condition (table, CSV and parquet)")
     conditions.add_argument("run_dir")
-    conditions.add_argument("--estimators", nargs="+", help="estimator variants (default: all of the run)")
+    conditions.add_argument("--estimator", "--estimators", dest="estimators", nargs="+", metavar="NAME",
+                            help="estimator variants (default: all of the run)")
     conditions.add_argument("--out", help="directory of conditions.csv and the score files (default: RUN_DIR)")
     conditions.set_defaults(func=_cmd_conditions)

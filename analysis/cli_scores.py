@@ -26,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``scores`` to the subcommands."""
     scores = sub.add_parser("scores", help="fleet scores with bootstrap CIs, overall and per driving condition")
     scores.add_argument("run_dir")
-    scores.add_argument("--estimators", nargs="+", help="estimator variants (default: all of the run)")
+    scores.add_argument("--estimator", "--estimators", dest="estimators", nargs="+", metavar="NAME",
+                        help="estimator variants (default: all of the run)")
     scores.add_argument("--metric", nargs="+", default=["rmse"],
                         help="metrics to print (default: rmse); every metric is in fleet_scores.csv")
     scores.add_argument("--out", help="directory of the score files (default: RUN_DIR)")

@@ -68,7 +68,7 @@ samples but is off by default: the samples it drops are not a random
 subset -- with an offset b the coasting samples whose measured φ has
 crossed zero are dropped and those that have not are kept, a truncation
 that biases the estimate.  Measured on the default 48-truck run
-(``runner.logs`` replay, per-truck RMSE after the 60 s warm-up, mean over
+(``massgrade replay``, per-truck RMSE after the 60 s warm-up, mean over
 trucks): MFFRLS 13.2 % unguarded, 13.2 % with the projection (minimum
 estimate −11.0 t → 2.0 t), 13.9 % with projection and sign gate (one truck
 35 % → 59 %).  A sample rejected by the sign gate counts as *gated*.

@@ -3,15 +3,18 @@
 ::
 
     massgrade run [EXPERIMENT.toml] [--out DIR] [--quiet] [--resume]
-    massgrade batch [EXPERIMENT.toml ...] [--seeds N ...] [--workers 2] --out DIR
     massgrade summary RUN_DIR
-    massgrade replay RUN_DIR
-    massgrade estimate LOG --vehicles VEHICLES [--experiment EXPERIMENT.toml] --out OUT.parquet
+    massgrade init [DIR] [--force]
+    massgrade batch [EXPERIMENT.toml ...] --out DIR [--workers N] [--scheduler ADDRESS] [--seeds N ...]
+    massgrade replay RUN_DIR [--estimators FILE.toml] [--out DIR]
+    massgrade estimate LOG --vehicle VEHICLE.toml --out DIR [--estimators FILE.toml]
     massgrade net build [--spec FILE.toml] [--seed N] [--trucks N] --out DIR
     massgrade net show DIR [--out PNG_DIR]
-    massgrade map RUN_DIR [--route R ...] [--estimators E ...] [--quantity slope|mass] [--bin-m M] [--out DIR]
-    massgrade conditions RUN_DIR [--estimators E ...] [--out CSV]
-    massgrade compare RUN_DIR [RUN_DIR ...] --estimators A B [--quantity slope|mass] [--seed N]
+    massgrade map RUN_DIR [--estimator NAME ...] [--metric NAME] [--quantity slope|mass] [--out DIR]
+    massgrade conditions RUN_DIR [--estimator NAME ...] [--out DIR]
+    massgrade scores RUN_DIR [--estimator NAME ...] [--metric NAME ...] [--out DIR]
+    massgrade compare RUN_DIR [RUN_DIR ...] [--estimator NAME ...] [--metric NAME ...] [--reference NAME] [--out DIR]
+    massgrade report RUN_DIR [--out DIR]
     massgrade paper [--out DIR] [--workers N] [--cases CASE ...]
 
 Every command exits 0 on success, 2 on bad input (the message names the file,
