@@ -8,8 +8,8 @@ then into another with two.  Each timing is the wall time of
 process imports libsumo, numpy and the estimators once).  The output ends
 with::
 
-    workers=1 runs=4 wall_s=… runs_per_s=…
-    workers=2 runs=4 wall_s=… runs_per_s=…
+    workers=1 runs=4 wall_s=… runs_per_s=… mean_loop_wall_s=…
+    workers=2 runs=4 wall_s=… runs_per_s=… mean_loop_wall_s=…
     pooled summaries on 1 and 2 workers: equal; load average after: …
     speedup=… (target >= 1.8)
 
@@ -29,6 +29,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from analysis.runs import read_json
 from runner.batch import BatchItem, batch_items, execute_batch
 from runner.experiment import read_experiment_document
 from runner.grid import expand_grid, with_value
@@ -45,8 +46,20 @@ def bench_items(out_dir: Path, runs: int, trucks: int, duration_s: float) -> lis
     return batch_items(expand_grid(doc, source, base, seeds=list(range(1, runs + 1))), out_dir)
 
 
-def time_batch(out_dir: Path, workers: int, runs: int, trucks: int, duration_s: float) -> tuple[float, pd.DataFrame]:
-    """Wall seconds of one batch on ``workers`` processes into the fresh ``out_dir``, and its pooled summary.
+def time_batch(out_dir: Path, workers: int, runs: int, trucks: int,
+               duration_s: float) -> tuple[float, float, pd.DataFrame]:
+    """One batch on ``workers`` processes into the fresh ``out_dir``.
+
+    Returns
+    -------
+    wall_s : float
+        Wall seconds of the batch, spawning the pool included.
+    mean_loop_s : float
+        Mean over its runs of the simulation loop's own wall time (``run.json``
+        ``wall_s``): longer on 2 workers than on 1 where the two runs slow each
+        other down (shared cores, memory bandwidth, other load).
+    summary : DataFrame
+        The pooled summary.
 
     Raises
     ------
@@ -59,7 +72,8 @@ def time_batch(out_dir: Path, workers: int, runs: int, trucks: int, duration_s: 
     wall = time.perf_counter() - start
     if outcome.failures or outcome.skipped:
         raise RuntimeError(f"{out_dir}: the bench batch must run everything afresh: {outcome}")
-    return wall, outcome.summary
+    mean_loop = sum(read_json(item.run_dir, "run.json")["wall_s"] for item in items) / len(items)
+    return wall, mean_loop, outcome.summary
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -76,10 +90,10 @@ def main(argv: list[str] | None = None) -> int:
               f"on 1 worker, then on 2, into {root}; load average before: {os.getloadavg()[0]:.2f}")
         walls, summaries = {}, {}
         for workers in (1, 2):
-            walls[workers], summaries[workers] = time_batch(root / f"workers{workers}", workers, args.runs,
-                                                            args.trucks, args.duration_s)
+            walls[workers], mean_loop, summaries[workers] = time_batch(
+                root / f"workers{workers}", workers, args.runs, args.trucks, args.duration_s)
             print(f"workers={workers} runs={args.runs} wall_s={walls[workers]:.1f} "
-                  f"runs_per_s={args.runs / walls[workers]:.4f}", flush=True)
+                  f"runs_per_s={args.runs / walls[workers]:.4f} mean_loop_wall_s={mean_loop:.1f}", flush=True)
     pd.testing.assert_frame_equal(summaries[1], summaries[2])
     speedup = walls[1] / walls[2]
     print(f"pooled summaries on 1 and 2 workers: equal; load average after: {os.getloadavg()[0]:.2f} "
