@@ -36,7 +36,8 @@ import numpy as np
 import pandas as pd
 
 from analysis.document import format_number
-from analysis.samples import ERROR_UNITS, accuracy_table, metric_column
+from analysis.group_means import grouped_means
+from analysis.samples import ERROR_UNITS, accuracy_sums, metric_column, pooled_accuracy
 from analysis.summary import QUANTITIES, estimate_errors, format_interval
 
 #: Step columns the labels are made from (besides the truck facts every scored sample carries).
@@ -112,7 +113,9 @@ class DrivingConditions:
 
         ``steps`` holds :data:`LABEL_COLUMNS` (``fault.*`` = any number of
         fault flags, none meaning clean), ``true.slope_rad``, ``truck_class``
-        and ``load_share``.
+        and ``load_share``.  A categorical ``truck_class`` (as
+        :func:`analysis.samples.read_scored` gives) keeps its categories, so
+        the labels of two groups of trucks have the same categories.
         """
         (k1, k2), (g1, g2) = self.curvature_per_m, self.grade_pct
         speed = steps["true.speed_mps"].to_numpy(dtype=float)
@@ -125,7 +128,8 @@ class DrivingConditions:
         faults = [c for c in steps.columns if c.startswith("fault.")]
         any_fault = steps[faults].to_numpy(dtype=bool).any(axis=1) if faults else np.zeros(len(steps), bool)
         v, s = self.speed_mps, self.load_share
-        classes = steps["truck_class"].astype(str).astype("category")
+        classes = steps["truck_class"]
+        names = classes.cat.categories if isinstance(classes.dtype, pd.CategoricalDtype) else classes.unique()
         labels = {
             "motion": pd.Categorical.from_codes(motion, categories=motion_names, ordered=True),
             "grade": _interval_labels(grade, (-g2, -g1, g1, g2), [
@@ -136,11 +140,35 @@ class DrivingConditions:
             "shifting": _two_way(steps["true.shifting"].to_numpy(dtype=bool), "shifting", "in gear"),
             "braking": _two_way(steps["true.brake"].to_numpy(dtype=bool), "braking", "not braking"),
             "faults": _two_way(any_fault, "fault active", "clean"),
-            "truck_class": pd.Categorical(classes, categories=sorted(classes.cat.categories), ordered=True),
+            "truck_class": pd.Categorical(classes.astype(str), categories=sorted(map(str, names)), ordered=True),
             "load": _interval_labels(steps["load_share"].to_numpy(dtype=float), s, [f"load < {s[0]:.0%}"] + [
                 f"load {a:.0%}–{b:.0%}" for a, b in zip(s, s[1:])] + [f"load ≥ {s[-1]:.0%}"]),
         }
         return pd.DataFrame(labels, index=steps.index)
+
+
+def condition_sums(
+    steps: pd.DataFrame, variants: dict[str, list[str]], conditions: DrivingConditions | None = None
+) -> dict[str, pd.DataFrame]:
+    """{family: :func:`analysis.samples.accuracy_sums` by label (column ``bin``)} of ``steps``, to merge with
+    :func:`pooled_condition_accuracy`."""
+    conditions = conditions or DrivingConditions()
+    labels = conditions.labels(steps)
+    return {family: accuracy_sums(steps.assign(bin=labels[family]), ["bin"], variants) for family in conditions.families}
+
+
+def pooled_condition_accuracy(
+    sums: list[dict[str, pd.DataFrame]], variants: dict[str, list[str]], conditions: DrivingConditions | None = None
+) -> pd.DataFrame:
+    """:func:`condition_accuracy` over every group of trucks, from the groups' :func:`condition_sums`."""
+    conditions = conditions or DrivingConditions()
+    tables = []
+    for family in conditions.families:
+        table = pooled_accuracy([part[family] for part in sums], ["bin"], variants)
+        table.insert(0, "condition", family)
+        table["bin"] = table["bin"].astype(str)
+        tables.append(table)
+    return pd.concat(tables, ignore_index=True)
 
 
 def condition_accuracy(
@@ -166,19 +194,66 @@ def condition_accuracy(
         ``condition``, ``bin``, then the columns of
         :func:`analysis.samples.accuracy_table`.
     """
-    conditions = conditions or DrivingConditions()
-    labels = conditions.labels(steps)
-    tables = []
-    for family in conditions.families:
-        table = accuracy_table(steps.assign(bin=labels[family]), ["bin"], variants)
-        table.insert(0, "condition", family)
-        table["bin"] = table["bin"].astype(str)
-        tables.append(table)
-    return pd.concat(tables, ignore_index=True)
+    return pooled_condition_accuracy([condition_sums(steps, variants, conditions)], variants, conditions)
 
 
 #: Per-truck condition metrics (units of :mod:`analysis.summary`) that get fleet means.
 CONDITION_METRICS = ("rmse", "rmse_pct", "bias", "p95_abs_error")
+
+
+#: Columns of :func:`condition_truck_scores`.
+TRUCK_SCORE_COLUMNS = ["truck_id", "estimator", "quantity", "unit", "condition", "label", "n_samples",
+                       *CONDITION_METRICS]
+
+
+def condition_truck_parts(
+    steps: pd.DataFrame, variants: dict[str, list[str]], conditions: DrivingConditions | None = None
+) -> pd.DataFrame:
+    """:func:`condition_truck_scores` of whole trucks' ``steps``, unsorted, with the sort keys ``family_rank`` and
+    ``label_rank``: :func:`merge_condition_truck_scores` of the parts of disjoint groups of trucks is the table of
+    all of them."""
+    if steps.empty:
+        return pd.DataFrame(columns=[*TRUCK_SCORE_COLUMNS, "family_rank", "label_rank"])
+    conditions = conditions or DrivingConditions()
+    labels = conditions.labels(steps)
+    pairs = [(v, q) for v, qs in variants.items() for q in qs]
+    errors = pd.DataFrame({pair: estimate_errors(steps, *pair) for pair in pairs}, index=steps.index)
+    errors.columns = pd.MultiIndex.from_tuples(pairs, names=["estimator", "quantity"])
+    moments = pd.concat({"bias": errors, "mse": errors**2}, axis=1)
+    absolute = errors.abs()
+    truck = steps["truck_id"].astype("category").rename("truck_id")  # categorical: fast grouping
+    parts = []
+    for family in conditions.families:
+        by = [truck, labels[family].rename("label")]
+        means = grouped_means(moments, by)
+        wide = pd.concat({
+            "n_samples": errors.groupby(by, observed=True).count(),
+            "rmse": np.sqrt(means["mse"]),
+            "bias": means["bias"],
+            "p95_abs_error": absolute.groupby(by, observed=True).quantile(0.95),
+        }, axis=1)
+        long = wide.stack(["estimator", "quantity"])
+        part = long[long["n_samples"] > 0].reset_index()
+        parts.append(part.assign(condition=family, family_rank=len(parts), label_rank=part["label"].cat.codes,
+                                 label=part["label"].astype(str)))
+    table = pd.concat(parts, ignore_index=True)
+    mass = table["quantity"] == "mass"
+    table["truck_id"] = table["truck_id"].astype(str)
+    true_mass = table["truck_id"].map(steps.groupby(truck.astype(str), observed=True)["mass_true_kg"].first())
+    table["rmse_pct"] = np.where(mass, 100.0 * table["rmse"] / true_mass, np.nan)
+    table["unit"] = table["quantity"].map({q: u for q, (*_rest, u) in QUANTITIES.items()})
+    table["n_samples"] = table["n_samples"].astype(np.int64)
+    return table[[*TRUCK_SCORE_COLUMNS, "family_rank", "label_rank"]]
+
+
+def merge_condition_truck_scores(parts: list[pd.DataFrame]) -> pd.DataFrame:
+    """The :func:`condition_truck_scores` table of the trucks of all :func:`condition_truck_parts`, sorted."""
+    filled = [part for part in parts if len(part)]
+    if not filled:
+        return pd.DataFrame(columns=TRUCK_SCORE_COLUMNS)
+    table = pd.concat(filled, ignore_index=True)
+    table = table.sort_values(["family_rank", "estimator", "quantity", "label_rank", "truck_id"], kind="stable")
+    return table[TRUCK_SCORE_COLUMNS].reset_index(drop=True)
 
 
 def condition_truck_scores(
@@ -205,45 +280,13 @@ def condition_truck_scores(
     -------
     DataFrame
         Long format, one row per (truck, estimator, quantity, condition,
-        label) with samples: ``truck_id``, ``estimator``, ``quantity``,
-        ``unit``, ``condition``, ``label``, ``n_samples``, ``rmse``,
-        ``rmse_pct`` (NaN for slope), ``bias``, ``p95_abs_error``; families
-        in :attr:`DrivingConditions.families` order, labels in their order.
+        label) with samples: :data:`TRUCK_SCORE_COLUMNS` — ``truck_id``,
+        ``estimator``, ``quantity``, ``unit``, ``condition``, ``label``,
+        ``n_samples``, ``rmse``, ``rmse_pct`` (NaN for slope), ``bias``,
+        ``p95_abs_error``; families in :attr:`DrivingConditions.families`
+        order, labels in their order.
     """
-    columns = ["truck_id", "estimator", "quantity", "unit", "condition", "label", "n_samples", *CONDITION_METRICS]
-    if steps.empty:
-        return pd.DataFrame(columns=columns)
-    conditions = conditions or DrivingConditions()
-    labels = conditions.labels(steps)
-    pairs = [(v, q) for v, qs in variants.items() for q in qs]
-    errors = pd.DataFrame({pair: estimate_errors(steps, *pair) for pair in pairs}, index=steps.index)
-    errors.columns = pd.MultiIndex.from_tuples(pairs, names=["estimator", "quantity"])
-    moments = pd.concat({"bias": errors, "mse": errors**2}, axis=1)
-    absolute = errors.abs()
-    truck = steps["truck_id"].astype("category").rename("truck_id")  # categorical: fast grouping
-    parts = []
-    for family in conditions.families:
-        by = [truck, labels[family].rename("label")]
-        means = moments.groupby(by, observed=True).mean()
-        wide = pd.concat({
-            "n_samples": errors.groupby(by, observed=True).count(),
-            "rmse": np.sqrt(means["mse"]),
-            "bias": means["bias"],
-            "p95_abs_error": absolute.groupby(by, observed=True).quantile(0.95),
-        }, axis=1)
-        long = wide.stack(["estimator", "quantity"])
-        part = long[long["n_samples"] > 0].reset_index()
-        parts.append(part.assign(condition=family, family_rank=len(parts), label_rank=part["label"].cat.codes,
-                                 label=part["label"].astype(str)))
-    table = pd.concat(parts, ignore_index=True)
-    mass = table["quantity"] == "mass"
-    table["truck_id"] = table["truck_id"].astype(str)
-    true_mass = table["truck_id"].map(steps.groupby(truck.astype(str), observed=True)["mass_true_kg"].first())
-    table["rmse_pct"] = np.where(mass, 100.0 * table["rmse"] / true_mass, np.nan)
-    table["unit"] = table["quantity"].map({q: u for q, (*_rest, u) in QUANTITIES.items()})
-    table["n_samples"] = table["n_samples"].astype(np.int64)
-    table = table.sort_values(["family_rank", "estimator", "quantity", "label_rank", "truck_id"], kind="stable")
-    return table[columns].reset_index(drop=True)
+    return merge_condition_truck_scores([condition_truck_parts(steps, variants, conditions)])
 
 
 def truck_rmse_column(variant: str, quantity: str) -> str:

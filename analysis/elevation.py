@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from analysis.segments import segment_index  # noqa: E402
+from analysis.segments import quantiles_over_trucks  # noqa: E402
 from sumo_net.files import write_atomically  # noqa: E402
 
 #: Quantiles over trucks of a segment's slope estimate: lower band, centre, upper band.
@@ -37,17 +37,15 @@ TRUCK_QUANTILES = (0.1, 0.5, 0.9)
 MAX_BANDS = 4
 
 
-def segment_slope_bands(steps: pd.DataFrame, s_m: np.ndarray, slope_column: str, length_m: float) -> pd.DataFrame:
+def segment_slope_bands(per_truck: list[pd.DataFrame], length_m: float) -> pd.DataFrame:
     """Per segment the :data:`TRUCK_QUANTILES` over trucks of each truck's mean slope (module docstring).
 
     Parameters
     ----------
-    steps : DataFrame
-        One route's scored samples with ``truck_id`` and ``slope_column`` (rad).
-    s_m : ndarray
-        Their stations; NaN stations and NaN slopes are left out.
-    slope_column : str
-        The slope to summarise (an estimate, or ``true.slope_rad``).
+    per_truck : list of DataFrame
+        :func:`analysis.segments.truck_bin_means` of one route's slope (an
+        estimate, or ``true.slope_rad``; rad) in bins of ``length_m``, one
+        per group of trucks (disjoint groups).
     length_m : float
         Segment length L, m.
 
@@ -55,18 +53,12 @@ def segment_slope_bands(steps: pd.DataFrame, s_m: np.ndarray, slope_column: str,
     -------
     DataFrame
         One row per segment with samples, in station order: segment,
-        s_start_m, n_trucks and q10, q50, q90 (rad).
+        s_start_m, n_trucks and q10, q50, q90 (rad); none for a route no
+        truck was scored on.
     """
-    j = segment_index(s_m, length_m)
-    slope = steps[slope_column].to_numpy(dtype=float)
-    keep = np.isfinite(j) & np.isfinite(slope)
-    frame = pd.DataFrame({"segment": j[keep].astype(np.int64), "truck_id": steps["truck_id"].astype(str).to_numpy()[keep],
-                          "slope": slope[keep]})
-    per_truck = frame.groupby(["segment", "truck_id"], sort=True)["slope"].mean().groupby(level="segment")
-    bands = per_truck.quantile(list(TRUCK_QUANTILES)).unstack()
-    bands.columns = [f"q{round(100 * q):02d}" for q in TRUCK_QUANTILES]
-    table = pd.DataFrame({"s_start_m": bands.index.to_numpy() * length_m, "n_trucks": per_truck.size()}, index=bands.index)
-    return pd.concat([table, bands], axis=1).rename_axis("segment").reset_index()
+    bands = quantiles_over_trucks(per_truck, TRUCK_QUANTILES).rename(columns={"bin": "segment"})
+    bands.insert(1, "s_start_m", bands["segment"].to_numpy() * float(length_m))
+    return bands.drop(columns="n_samples")
 
 
 def segment_altitude(segment: np.ndarray, slope_rad: np.ndarray, length_m: float,

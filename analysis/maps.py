@@ -3,11 +3,11 @@
 Into ``RUN_DIR/maps/`` (or ``out_dir``) :func:`run_map` writes
 
 * ``edges.csv`` — per network edge, pooled over every route and truck
-  (:func:`analysis.segments.network_edge_accuracy`);
+  (:attr:`analysis.segments.SegmentAccuracy.network_edges`);
 * ``route_edges.csv`` — per (route, edge) with the edge's designed geometry
-  (:func:`analysis.segments.route_edge_accuracy`);
+  (:attr:`analysis.segments.SegmentAccuracy.route_edges`);
 * ``segments.csv`` — per (route, ⌊s / L⌋) piece of ``segment_m`` metres
-  (:func:`analysis.segments.segment_accuracy`);
+  (:attr:`analysis.segments.SegmentAccuracy.segments`);
 * ``edgedata.xml`` — ``edges.csv`` in SUMO's meandata format, for
   ``sumo-gui -n NET --edgedata-files FILE`` (:mod:`analysis.edgedata`);
 * ``network_<quantity>_<metric>.png`` — the network coloured by the metric,
@@ -19,12 +19,16 @@ Into ``RUN_DIR/maps/`` (or ``out_dir``) :func:`run_map` writes
 * ``elevation_<route>.png`` — true altitude and slope against what the slope
   estimators imply (:mod:`analysis.elevation`);
 * ``along_<route>.png`` — designed slope, the error binned by station
-  (bins of ``bin_m``, default the route length / :data:`PROFILE_BINS`; median
-  and 10–90 % band over samples) and curvature.
+  (bins of ``bin_m``, default the route length / :data:`PROFILE_BINS`; each
+  truck's mean error per bin, their median and 10–90 % band over trucks)
+  and curvature.
 
-Metrics (``metric``): ``rmse``, ``bias``, ``p95`` (95th percentile of |e|),
-``n_samples``, ``n_trucks`` (:mod:`analysis.segments`); errors in degrees
-(slope) or % of the true mass (mass).
+Metrics (``metric``): ``rmse``, ``bias``, ``median_truck_p95`` (median over
+trucks of each truck's 95th percentile of |e|), ``n_samples``, ``n_trucks``
+(:mod:`analysis.segments`); errors in degrees (slope) or % of the true mass
+(mass).  The run is read one truck group at a time
+(:func:`analysis.samples.iter_scored`); every table and profile is merged
+exactly across groups.
 """
 
 from __future__ import annotations
@@ -43,9 +47,9 @@ from analysis.edgedata import write_edgedata  # noqa: E402
 from analysis.elevation import MAX_BANDS, plot_elevation, segment_slope_bands  # noqa: E402
 from analysis.network_plot import DETAIL_ASPECT, WIDE_ASPECT, NetworkShapes, plot_network  # noqa: E402
 from analysis.runs import chunk_paths, read_json  # noqa: E402
-from analysis.samples import ERROR_UNITS, error_column, metric_column, read_scored  # noqa: E402
-from analysis.segments import (COUNT_METRICS, SEGMENT_M, network_edge_accuracy,  # noqa: E402
-                               route_edge_accuracy, segment_accuracy, station_m)
+from analysis.samples import ERROR_UNITS, error_column, iter_scored, metric_column, scored_variants  # noqa: E402
+from analysis.segments import (COUNT_METRICS, SEGMENT_M, SegmentAccuracy, quantiles_over_trucks,  # noqa: E402
+                               station_m, truck_bin_means)
 from sumo_net.files import write_atomically, write_csv_atomic  # noqa: E402
 from sumo_net.scenario import Scenario  # noqa: E402
 
@@ -53,7 +57,7 @@ from sumo_net.scenario import Scenario  # noqa: E402
 METRICS = {
     "rmse": ("error", "RMSE"),
     "bias": ("signed", "bias (estimate − truth)"),
-    "p95": ("error", "95th percentile of |error|"),
+    "median_truck_p95": ("error", "median over trucks of the 95th percentile of |error|"),
     "n_samples": ("count", "scored samples"),
     "n_trucks": ("count", "trucks scored"),
 }
@@ -63,7 +67,7 @@ PROFILE_BINS = 200
 #: estimator does not flatten the others; the label says when it clips.
 ERROR_AXIS_PERCENTILE = 95.0
 ERROR_AXIS_HEADROOM = 1.3
-#: Quantiles of the binned error along the route: lower band, centre line, upper band.
+#: Quantiles over trucks of each truck's mean error per station bin: lower band, centre line, upper band.
 PROFILE_QUANTILES = (0.1, 0.5, 0.9)
 
 
@@ -107,25 +111,27 @@ def select_routes(available: list[str], requested: list[str] | None, source: str
     return [r for r in available if r in requested]
 
 
-def distance_profile(s_m: np.ndarray, error: np.ndarray, bin_m: float) -> pd.DataFrame:
-    """The error binned by station: per bin [j·bin_m, (j+1)·bin_m) its :data:`PROFILE_QUANTILES` and count.
+def distance_profile(per_truck: list[pd.DataFrame], bin_m: float) -> pd.DataFrame:
+    """The error binned by station: per bin [j·bin_m, (j+1)·bin_m) the :data:`PROFILE_QUANTILES` over trucks of
+    each truck's mean error in the bin.
+
+    Parameters
+    ----------
+    per_truck : list of DataFrame
+        :func:`analysis.segments.truck_bin_means` of the error in bins of
+        ``bin_m``, one per group of trucks (disjoint groups).
+    bin_m : float
+        Bin width, m.
 
     Returns
     -------
     DataFrame
-        Columns s_mid_m (bin centre), n_samples, q10, q50, q90; only bins
-        with samples, in station order.  NaN stations or errors are left out.
+        Columns s_mid_m (bin centre), n_samples, n_trucks, q10, q50, q90;
+        only bins with samples, in station order.
     """
-    if not bin_m > 0:
-        raise ValueError(f"bin_m = {bin_m!r} must be > 0")
-    keep = np.isfinite(s_m) & np.isfinite(error)
-    frame = pd.DataFrame({"bin": np.floor(s_m[keep] / bin_m).astype(np.int64), "e": error[keep]})
-    grouped = frame.groupby("bin", sort=True)["e"]
-    quantiles = grouped.quantile(list(PROFILE_QUANTILES)).unstack()
-    quantiles.columns = [f"q{round(100 * q):02d}" for q in PROFILE_QUANTILES]
-    profile = pd.DataFrame({"s_mid_m": (quantiles.index.to_numpy() + 0.5) * bin_m, "n_samples": grouped.size()})
-    return pd.concat([profile, quantiles], axis=1).reset_index(drop=True)
-
+    profile = quantiles_over_trucks(per_truck, PROFILE_QUANTILES)
+    profile.insert(0, "s_mid_m", (profile["bin"].to_numpy() + 0.5) * float(bin_m))
+    return profile.drop(columns="bin")
 
 
 def plot_along(route: str, truth: pd.DataFrame, edge_starts_m: np.ndarray, profiles: dict[str, pd.DataFrame],
@@ -133,7 +139,7 @@ def plot_along(route: str, truth: pd.DataFrame, edge_starts_m: np.ndarray, profi
     """Draw one route's error along the route to ``path`` (PNG).
 
     Three panels against station: the designed slope, each estimator's
-    binned error (median line, 10–90 % band for up to
+    binned error (median over trucks of each truck's mean per bin, 10–90 % band for up to
     :data:`analysis.elevation.MAX_BANDS` estimators; the axis clipped at
     :data:`ERROR_AXIS_PERCENTILE` when a few bins reach far beyond it) and
     the designed curvature; thin vertical lines mark edge boundaries.
@@ -290,22 +296,39 @@ def run_map(
     if not chunk_paths(run_dir):
         raise ValueError(f"{run_dir / 'manifest.json'}: no recorded step chunks (status "
                          f"{read_json(run_dir, 'manifest.json').get('status')!r}); nothing to map")
-    scored = read_scored(run_dir, ["edge", "lane_pos_m"], estimators)
-    plotted = estimators_of(scored.variants, quantity, run_dir)
-    if scored.steps.empty:
-        raise ValueError(f"{run_dir}: no scored samples (no recorded step after the warm-up); nothing to map")
+    variants = scored_variants(run_dir, estimators)
+    plotted = estimators_of(variants, quantity, run_dir)
     scenario = Scenario.from_dir(run_dir / "scenario")
     chosen_routes = select_routes(list(scenario.routes), routes, scenario.edges_csv)
     truth = pd.read_csv(scenario.truth_csv)
     all_edges = pd.read_csv(scenario.edges_csv)
     edges = all_edges[all_edges["route"].isin(chosen_routes)]
-    steps = scored.steps[scored.steps["route"].isin(chosen_routes)].reset_index(drop=True)
-    s = station_m(steps, truth)
-    result_tables = {
-        "edges.csv": network_edge_accuracy(steps, edges, scored.variants),
-        "route_edges.csv": route_edge_accuracy(steps, edges, scored.variants),
-        "segments.csv": segment_accuracy(steps, s, scored.variants, segment_m),
-    }
+    slope_estimators = [v for v, qs in variants.items() if "slope" in qs]
+    widths = {route: bin_m if bin_m is not None else np.ptp(truth.loc[truth["route"] == route, "s_m"].to_numpy())
+              / PROFILE_BINS for route in chosen_routes}
+    tables = SegmentAccuracy(edges, variants, segment_m)
+    slope_means = {(route, v): [] for route in chosen_routes for v in slope_estimators}
+    error_means = {(route, v): [] for route in chosen_routes for v in plotted}
+    n_scored = 0
+    for piece in iter_scored(run_dir, ["edge", "lane_pos_m"], estimators):
+        steps = piece.steps[piece.steps["route"].isin(chosen_routes)].reset_index(drop=True)
+        s = station_m(steps, truth)
+        tables.add(steps, s)
+        n_scored += len(piece.steps)
+        routes_of = steps["route"].astype(str).to_numpy()
+        ids = steps["truck_id"].astype(str).to_numpy()
+        for route in chosen_routes:
+            on_route = routes_of == route
+            for v in slope_estimators:
+                slope_means[route, v].append(truck_bin_means(
+                    s[on_route], steps[f"{v}.slope_rad"].to_numpy()[on_route], ids[on_route], segment_m))
+            for v in plotted:
+                error_means[route, v].append(truck_bin_means(
+                    s[on_route], steps[error_column(v, quantity)].to_numpy()[on_route], ids[on_route], widths[route]))
+    if not n_scored:
+        raise ValueError(f"{run_dir}: no scored samples (no recorded step after the warm-up); nothing to map")
+    result_tables = {"edges.csv": tables.network_edges, "route_edges.csv": tables.route_edges,
+                     "segments.csv": tables.segments}
     out = Path(out_dir) if out_dir is not None else run_dir / "maps"
     out.mkdir(parents=True, exist_ok=True)
     written = [write_csv_atomic(table, out / name) for name, table in result_tables.items()]
@@ -315,17 +338,12 @@ def run_map(
                                   run_id, float(manifest["step_s"]) * int(manifest["record_every"])))
     by_name = estimators is not None if per_estimator is None else per_estimator
     written += _network_pngs(scenario, edges, result_tables["edges.csv"], plotted, by_name, quantity, metric, run_id, out)
-    slope_estimators = [v for v, qs in scored.variants.items() if "slope" in qs]
     for route in chosen_routes:
-        on_route = (steps["route"] == route).to_numpy()
-        route_steps, route_s = steps[on_route], s[on_route]
         route_truth = truth[truth["route"] == route]
         if slope_estimators:
-            bands = {v: segment_slope_bands(route_steps, route_s, f"{v}.slope_rad", segment_m) for v in slope_estimators}
+            bands = {v: segment_slope_bands(slope_means[route, v], segment_m) for v in slope_estimators}
             written.append(plot_elevation(route, route_truth, bands, segment_m, out / f"elevation_{route}.png"))
-        width = bin_m if bin_m is not None else np.ptp(route_truth["s_m"].to_numpy()) / PROFILE_BINS
-        profiles = {v: distance_profile(route_s, route_steps[error_column(v, quantity)].to_numpy(), width)
-                    for v in plotted}
+        profiles = {v: distance_profile(error_means[route, v], widths[route]) for v in plotted}
         written.append(plot_along(route, route_truth, edges.loc[edges["route"] == route, "s_start_m"].to_numpy(),
                                   profiles, quantity, out / f"along_{route}.png"))
     return MapResult(result_tables["edges.csv"], result_tables["route_edges.csv"], result_tables["segments.csv"], written)

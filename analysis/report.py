@@ -102,7 +102,8 @@ def condition_cells(table: pd.DataFrame, shown: dict[str, list[str]]) -> pd.Data
 MAP_CAPTIONS = {
     "network_": "network: {} per edge, over every truck that drove it",
     "elevation_": "{}: altitude integrated from the slope estimates, and slope per segment against the road",
-    "along_": "{}: slope error along the route (median and 10–90 % band), designed slope and curvature",
+    "along_": "{}: slope error along the route (each truck's mean per bin: median and 10–90 % band over trucks), "
+              "designed slope and curvature",
 }
 
 
@@ -194,7 +195,8 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
     for (role, truck), path in zip(trucks.items(), _relative(figures, out)):
         doc.image(path, f"{truck} ({role} by {caption}): estimates against truth over time")
 
-    scores = score_run(run_dir, list(dict.fromkeys(v for names in shown.values() for v in names)), seed=seed)
+    scores = score_run(run_dir, list(dict.fromkeys(v for names in shown.values() for v in names)), seed=seed,
+                       summary=summary)
     doc.heading("Driving conditions")
     doc.paragraph("Per condition: each truck's RMSE over its scored samples in it (trucks with at least 10), the mean "
                   "over trucks with a 95 % bootstrap CI over trucks; p(kinematic) = the IMM's mean kinematic-mode "

@@ -12,6 +12,13 @@ A run directory holds::
 
 Only completed chunks are listed in the manifest, so a run that was killed
 still reads cleanly up to its last chunk.
+
+A fleet-scale run does not fit in memory at once (500 trucks for an hour
+are 17 M rows; at 50 float columns, 8 bytes each, 7 GB).  Analysis reads it
+in **truck groups** (:func:`truck_groups`): whole trucks, in their recorded
+order, with at most ``max_rows`` recorded rows per group, each read with
+:func:`read_steps` ``(…, trucks=group)``.  Everything scored per truck is
+exact per group, and sums over samples add up across groups.
 """
 
 from __future__ import annotations
@@ -19,9 +26,18 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
+
+#: Recorded rows per truck group (:func:`truck_groups`).  A group's DataFrame takes about
+#: 8 bytes × columns per row: the widest reader (``analysis.samples.read_scored`` of the driving
+#: conditions with the default 15 variants, about 55 columns, errors included) holds
+#: 700 000 × 55 × 8 B ≈ 310 MB, the summary (about 50 columns) ≈ 280 MB.
+MAX_ROWS_PER_GROUP = 700_000
 
 
 def read_json(run_dir: Path, name: str) -> dict:
@@ -38,16 +54,76 @@ def chunk_paths(run_dir: Path) -> list[Path]:
     return [Path(run_dir) / "steps" / name for name in manifest["chunks"]]
 
 
-def read_steps(run_dir: Path, columns: list[str] | None = None) -> pd.DataFrame:
-    """All recorded truck-steps (optionally only some columns) as one DataFrame.
+def read_steps(run_dir: Path, columns: list[str] | None = None, trucks: list[str] | None = None) -> pd.DataFrame:
+    """The recorded truck-steps (optionally only some columns, only some trucks) as one DataFrame.
 
+    Rows keep their recorded order (chunk by chunk, row by row), so the
+    steps of a subset of trucks are exactly those rows of the whole table.
     ``truck_id`` and ``edge`` come back as pandas categoricals.
+
+    Parameters
+    ----------
+    run_dir : path
+    columns : list of str, optional
+        Step columns (default: all).
+    trucks : list of str, optional
+        Truck ids whose rows to read (default: every truck), e.g. one of
+        :func:`truck_groups`.
     """
     paths = chunk_paths(run_dir)
     if not paths:
         return pd.DataFrame(columns=columns or [])
-    tables = [pq.read_table(p, columns=columns) for p in paths]
+    where = None if trucks is None else pc.field("truck_id").isin(pa.array(list(trucks), pa.string()))
+    tables = [pq.read_table(p, columns=columns, filters=where) for p in paths]
     return pa.concat_tables(tables, promote_options="permissive").to_pandas()
+
+
+def truck_row_counts(run_dir: Path) -> pd.Series:
+    """Recorded rows per truck, indexed by truck id in the order the trucks first appear (reads only ``truck_id``)."""
+    counts: dict[str, int] = {}
+    for path in chunk_paths(run_dir):
+        found = pc.value_counts(pq.read_table(path, columns=["truck_id"])["truck_id"])
+        values = found.field("values")
+        names = (values.dictionary.take(values.indices) if pa.types.is_dictionary(values.type) else values).to_pylist()
+        for name, count in zip(names, found.field("counts").to_pylist()):
+            counts[name] = counts.get(name, 0) + count
+    return pd.Series(counts, dtype=np.int64, name="rows").rename_axis("truck_id")
+
+
+def partition_trucks(rows: pd.Series, max_rows: int) -> list[list[str]]:
+    """Consecutive groups of whole trucks with at most ``max_rows`` rows each (a bigger truck alone in its group).
+
+    Parameters
+    ----------
+    rows : Series
+        Rows per truck (:func:`truck_row_counts`), in the order to keep.
+    max_rows : int
+        Largest group, rows (≥ 1).
+
+    Raises
+    ------
+    ValueError
+        ``max_rows`` is not a positive integer.
+    """
+    if not (isinstance(max_rows, (int, np.integer)) and max_rows >= 1):
+        raise ValueError(f"max_rows = {max_rows!r} must be an integer >= 1")
+    groups: list[list[str]] = []
+    size = 0
+    for truck, count in rows.items():
+        if not groups or size + count > max_rows:
+            groups.append([])
+            size = 0
+        groups[-1].append(str(truck))
+        size += int(count)
+    return groups if groups and groups[0] else []
+
+
+def truck_groups(run_dir: Path, max_rows: int | None = None) -> list[list[str]]:
+    """The run's trucks in groups of at most ``max_rows`` recorded rows (default :data:`MAX_ROWS_PER_GROUP`).
+
+    :func:`partition_trucks` of :func:`truck_row_counts`; an empty list for a run without recorded steps.
+    """
+    return partition_trucks(truck_row_counts(run_dir), MAX_ROWS_PER_GROUP if max_rows is None else max_rows)
 
 
 def step_columns(run_dir: Path) -> list[str]:

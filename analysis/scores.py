@@ -26,11 +26,11 @@ import numpy as np
 import pandas as pd
 
 from analysis.conditions import (
-    CONDITION_METRICS, LABEL_COLUMNS, DrivingConditions, condition_accuracy, condition_truck_scores,
-    with_fleet_intervals,
+    CONDITION_METRICS, LABEL_COLUMNS, DrivingConditions, condition_sums, condition_truck_parts,
+    merge_condition_truck_scores, pooled_condition_accuracy, with_fleet_intervals,
 )
 from analysis.runs import chunk_paths
-from analysis.samples import read_scored
+from analysis.samples import iter_scored, scored_variants
 from analysis.summary import FLEET_METRICS, N_RESAMPLES, fleet_means, format_interval, summarize_run
 from sumo_net.files import write_atomically
 
@@ -102,9 +102,15 @@ class RunScores:
 
 def score_run(
     run_dir: str | Path, estimators: list[str] | None = None, conditions: DrivingConditions | None = None,
-    n_resamples: int = N_RESAMPLES, seed: int = 0, min_samples: int = 10,
+    n_resamples: int = N_RESAMPLES, seed: int = 0, min_samples: int = 10, summary: pd.DataFrame | None = None,
+    max_rows: int | None = None,
 ) -> RunScores:
     """Score a run directory (module docstring).
+
+    The scored samples are read one truck group at a time
+    (:func:`analysis.samples.iter_scored`): the per-truck tables are the
+    groups' tables put together, the pooled condition table merges the
+    groups' sums (:func:`analysis.conditions.pooled_condition_accuracy`).
 
     Parameters
     ----------
@@ -115,6 +121,11 @@ def score_run(
         The condition bins (default: :class:`analysis.conditions.DrivingConditions`).
     n_resamples, seed, min_samples
         See :func:`fleet_scores`.
+    summary : DataFrame, optional
+        The run's :func:`analysis.summary.summarize_run` table if at hand
+        (e.g. its ``summary.parquet``); default: scored again.
+    max_rows : int, optional
+        Rows per truck group (default :data:`analysis.runs.MAX_ROWS_PER_GROUP`).
 
     Raises
     ------
@@ -126,15 +137,18 @@ def score_run(
     run_dir = Path(run_dir)
     if not chunk_paths(run_dir):
         raise FileNotFoundError(f"{run_dir}: no recorded steps (manifest.json lists no chunk of steps/)")
-    scored = read_scored(run_dir, LABEL_COLUMNS, estimators)
-    summary = summarize_run(run_dir)
-    summary = summary[summary["estimator"].isin(scored.variants)].reset_index(drop=True)
-    per_truck = condition_truck_scores(scored.steps, scored.variants, conditions)
+    variants = scored_variants(run_dir, estimators)
+    truck_parts, sums = [], []
+    for piece in iter_scored(run_dir, LABEL_COLUMNS, estimators, max_rows):
+        truck_parts.append(condition_truck_parts(piece.steps, variants, conditions))
+        sums.append(condition_sums(piece.steps, variants, conditions))
+    summary = summarize_run(run_dir, max_rows) if summary is None else summary
+    summary = summary[summary["estimator"].isin(variants)].reset_index(drop=True)
+    per_truck = merge_condition_truck_scores(truck_parts)
     per_truck.insert(0, "run_id", summary["run_id"].iloc[0] if len(summary) else "")
     fleet = fleet_scores(summary, per_truck, n_resamples, seed, min_samples)
-    pooled = condition_accuracy(scored.steps, scored.variants, conditions)
-    table = with_fleet_intervals(pooled, fleet[fleet["condition"] != ALL])
-    return RunScores(run_dir, scored.variants, summary, per_truck, fleet, table)
+    table = with_fleet_intervals(pooled_condition_accuracy(sums, variants, conditions), fleet[fleet["condition"] != ALL])
+    return RunScores(run_dir, variants, summary, per_truck, fleet, table)
 
 
 def write_scores(

@@ -38,7 +38,8 @@ import pandas as pd
 
 from analysis.bootstrap import bootstrap_ci
 from analysis.document import format_number
-from analysis.runs import read_json, read_steps, read_trucks, step_columns
+from analysis.group_means import grouped_means
+from analysis.runs import read_json, read_steps, read_trucks, step_columns, truck_groups
 
 #: Estimate column suffix, truth column and unit conversion per quantity.
 QUANTITIES = {
@@ -114,9 +115,8 @@ def _step_shares(steps: pd.DataFrame, variant: str) -> pd.DataFrame:
     shares = {}
     for flag, column in STEP_FLAGS.items():
         name = f"{variant}.{flag}"
-        values = steps[name].to_numpy(dtype=float) if name in steps.columns else np.full(len(steps), np.nan)
-        shares[column] = pd.Series(values).groupby(ids, observed=True).mean()
-    return pd.DataFrame(shares)
+        shares[column] = steps[name].to_numpy(dtype=float) if name in steps.columns else np.full(len(steps), np.nan)
+    return grouped_means(pd.DataFrame(shares), [ids])
 
 
 def _per_truck(frame: pd.DataFrame, error: np.ndarray, scored: np.ndarray) -> pd.DataFrame:
@@ -124,10 +124,11 @@ def _per_truck(frame: pd.DataFrame, error: np.ndarray, scored: np.ndarray) -> pd
     err = pd.DataFrame({"truck_id": frame["truck_id"].array, "e": error, "a": np.abs(error)})[keep]
     err["e2"] = err["e"] ** 2
     grouped = err.groupby("truck_id", observed=True)
+    means = grouped_means(err[["e", "e2"]], [err["truck_id"]])
     return pd.DataFrame(
         {
-            "rmse": np.sqrt(grouped["e2"].mean()),
-            "bias": grouped["e"].mean(),
+            "rmse": np.sqrt(means["e2"]),
+            "bias": means["e"],
             "p95_abs_error": grouped["a"].quantile(0.95),
             "max_abs_error": grouped["a"].max(),
             "final_error": grouped["e"].last(),
@@ -145,40 +146,51 @@ def _converged(frame: pd.DataFrame, rel_error: np.ndarray, window_s: float, tole
     return ok.groupby(ids[in_window], observed=True).all()
 
 
-def summarize_run(run_dir: Path) -> pd.DataFrame:
-    """The summary table of a run directory (see module docstring for the columns)."""
+def _truck_rows(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict[str, str],
+                scoring: dict) -> list[pd.DataFrame]:
+    """The per-truck metrics of whole trucks' recorded ``steps``: one table per (variant, quantity)."""
+    start = steps.groupby("truck_id", observed=True)["t_s"].transform("min").to_numpy()
+    scored = steps["t_s"].to_numpy() - start >= scoring["warmup_s"]
+    rows = []
+    for variant, quantities in variants.items():
+        shares = _step_shares(steps, variant)
+        for quantity in quantities:
+            error = estimate_errors(steps, variant, quantity)
+            table = _per_truck(steps, error, scored)
+            if quantity == "mass":
+                rel = error / steps["true.mass_kg"].to_numpy()
+                table["converged"] = _converged(
+                    steps[scored], rel[scored], scoring["converged_window_s"], scoring["converged_tolerance"]
+                )
+                for column, tolerance in SETTLING_BANDS.items():
+                    times = settling_times(steps["t_s"].to_numpy(), steps["truck_id"].array, rel, tolerance)
+                    table[column] = times.reindex(table.index)  # the scored trucks only
+            table = table.join(shares).assign(
+                estimator=variant, kind=kinds.get(variant, variant), quantity=quantity, unit=QUANTITIES[quantity][3])
+            rows.append(table.reset_index())
+    return rows
+
+
+def summarize_run(run_dir: Path, max_rows: int | None = None) -> pd.DataFrame:
+    """The summary table of a run directory (see module docstring for the columns).
+
+    The steps are read one truck group at a time (:func:`analysis.runs.truck_groups`
+    with ``max_rows``, default :data:`analysis.runs.MAX_ROWS_PER_GROUP`); every
+    metric is per truck, so the table is the same for any grouping.
+    """
     run_dir = Path(run_dir)
     meta = read_json(run_dir, "experiment.json")
-    scoring = meta["scoring"]
     trucks = read_trucks(run_dir).set_index("truck_id")
     trouble = read_json(run_dir, "run.json").get("trouble_by_truck", {})
-    variants = estimate_columns(step_columns(run_dir))
+    recorded = step_columns(run_dir)
+    variants = estimate_columns(recorded)
     kinds = {v["name"]: v["kind"] for v in meta["estimators"]}
     needed = ["t_s", "truck_id", "true.mass_kg", "true.slope_rad"]
     needed += [f"{v}.{QUANTITIES[q][0]}" for v, qs in variants.items() for q in qs]
-    recorded = set(step_columns(run_dir))
     needed += [f"{v}.{flag}" for v in variants for flag in STEP_FLAGS if f"{v}.{flag}" in recorded]
-    steps = read_steps(run_dir, needed)
     rows = []
-    if len(steps):
-        start = steps.groupby("truck_id", observed=True)["t_s"].transform("min").to_numpy()
-        scored = steps["t_s"].to_numpy() - start >= scoring["warmup_s"]
-        for variant, quantities in variants.items():
-            shares = _step_shares(steps, variant)
-            for quantity in quantities:
-                error = estimate_errors(steps, variant, quantity)
-                table = _per_truck(steps, error, scored)
-                if quantity == "mass":
-                    rel = error / steps["true.mass_kg"].to_numpy()
-                    table["converged"] = _converged(
-                        steps[scored], rel[scored], scoring["converged_window_s"], scoring["converged_tolerance"]
-                    )
-                    for column, tolerance in SETTLING_BANDS.items():
-                        times = settling_times(steps["t_s"].to_numpy(), steps["truck_id"].array, rel, tolerance)
-                        table[column] = times.reindex(table.index)  # the scored trucks only
-                table = table.join(shares).assign(
-                    estimator=variant, kind=kinds.get(variant, variant), quantity=quantity, unit=QUANTITIES[quantity][3])
-                rows.append(table.reset_index())
+    for group in truck_groups(run_dir, max_rows):
+        rows += _truck_rows(read_steps(run_dir, needed, trucks=group), variants, kinds, meta["scoring"])
     columns = [
         "run_id", "truck_id", "truck_class", "route", "load_kg", "mass_true_kg", "estimator", "kind", "quantity",
         "rmse", "rmse_pct", "bias", "p95_abs_error", "max_abs_error", "final_error", "n_samples", "converged",

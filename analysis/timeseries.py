@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from analysis.runs import read_json, read_steps, step_columns  # noqa: E402
+from analysis.runs import read_json, read_steps, step_columns, truck_row_counts  # noqa: E402
 from sumo_net.files import write_atomically  # noqa: E402
 
 #: Quantiles of the plotted values (after the warm-up) that set a panel's y range, and the padding.
@@ -125,7 +125,8 @@ def plot_truck(steps: pd.DataFrame, truck_id: str, variants: dict[str, list[str]
 
 def write_truck_figures(run_dir: str | Path, trucks: dict[str, str], variants: dict[str, list[str]],
                         out_dir: str | Path, caption: str) -> list[Path]:
-    """Read the run's steps of ``trucks`` ({role: truck id}) and draw one figure per truck into ``out_dir``.
+    """Read the run's steps of ``trucks`` ({role: truck id}; only their rows) and draw one figure per truck into
+    ``out_dir``.
 
     Parameters
     ----------
@@ -151,14 +152,15 @@ def write_truck_figures(run_dir: str | Path, trucks: dict[str, str], variants: d
     columns = ["t_s", "truck_id", *(PANELS[q][1] for q in PANELS if variants.get(q))]
     columns += [f"{v}.{PANELS[q][0]}" for q, names in variants.items() for v in names]
     columns += [c for c in recorded if c.startswith("fault.")]
-    steps = read_steps(run_dir, list(dict.fromkeys(columns)))
+    steps = read_steps(run_dir, list(dict.fromkeys(columns)), trucks=list(dict.fromkeys(trucks.values())))
     ids = steps["truck_id"].astype(str).to_numpy()
     written = []
     for role, truck in trucks.items():
         rows = steps[ids == truck].sort_values("t_s", kind="stable")
         if rows.empty:
+            recorded_trucks = truck_row_counts(run_dir).index
             raise ValueError(f"{run_dir}: truck {truck!r} has no recorded steps; recorded: "
-                             f"{', '.join(sorted(set(ids))[:20])}")
+                             f"{', '.join(sorted(recorded_trucks)[:20])}")
         written.append(plot_truck(rows, truck, variants, float(meta["scoring"]["warmup_s"]), step_s,
                                   f"{truck}: the {role} truck by {caption}", Path(out_dir) / f"timeseries_{truck}.png"))
     return written

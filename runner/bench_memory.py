@@ -1,24 +1,27 @@
 """``python -m runner.bench_memory``: peak memory of a long, large run (issue 7 §6).
 
 A run of 500 trucks for one simulated hour, with the built-in default
-experiment's sensors, faults and estimator set, recorded and scored like
-``massgrade run`` does (steps streamed to parquet chunks, then
-:func:`analysis.summary.summarize_run`).  It runs in a child process so
+experiment's sensors, faults and estimator set, recorded, scored and
+reported like ``massgrade run`` does (steps streamed to parquet chunks, then
+:func:`analysis.summary.summarize_run` and :func:`analysis.report.write_report`,
+both reading the steps one truck group at a time,
+:data:`analysis.runs.MAX_ROWS_PER_GROUP`).  It runs in a child process so
 that the parent can read the child's peak resident set size from the kernel,
 ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` (KiB on Linux), which
 covers everything the run holds at its worst moment: libsumo, the recorder's
-two row buffers (``[run] rows_per_chunk``), the pickled checkpoints and the
-final scoring.  To tell the phases apart, the parent also samples the child's
-``VmRSS`` (``/proc/<pid>/status``) twice a second together with the run's
-``manifest.json`` status: ``running`` while the loop records, then the
-scoring of the finished run.
+two row buffers (``[run] rows_per_chunk``), the pickled checkpoints, the
+final scoring and the report.  To tell the phases apart, the parent also
+samples the child's ``VmRSS`` (``/proc/<pid>/status``) twice a second
+together with the run's files: ``recording`` while ``manifest.json`` says
+``running``, ``scoring`` until ``summary.parquet`` is written, then
+``report``.
 
 The trucks drive on :func:`runner.bench.bench_network` (copies of the
 default ``rolling`` loop road, :data:`runner.bench.TRUCKS_PER_LOOP` trucks
 per copy), departing ``depart_spacing_s`` apart, so that all of them are on
 the road within the first minutes.  The output ends with one line::
 
-    peak_rss_mb=… limit_mb=2000 truck_steps=… wall_s=… PASS
+    peak_rss_mb=… limit_mb=2000 truck_steps=… wall_s=… recording_mb=… scoring_mb=… report_mb=… PASS
 
 (MB = 10⁶ bytes).  Exit 0 on PASS, 1 on FAIL.
 """
@@ -72,9 +75,14 @@ def _child(run_dir: Path, n_trucks: int, duration_s: float) -> int:
     return 0
 
 
-def _sample_rss(process: subprocess.Popen, manifest: Path, peaks: dict, interval_s: float = 0.5) -> None:
-    """Keep the largest VmRSS of ``process`` per phase in ``peaks`` ("recording" / "scoring"), bytes."""
+#: Phases of a run told apart by :func:`_sample_rss`.
+PHASES = ("recording", "scoring", "report")
+
+
+def _sample_rss(process: subprocess.Popen, run_dir: Path, peaks: dict, interval_s: float = 0.5) -> None:
+    """Keep the largest VmRSS of ``process`` per phase of :data:`PHASES` in ``peaks``, bytes."""
     status = Path(f"/proc/{process.pid}/status")
+    manifest = run_dir / "manifest.json"
     while process.poll() is None:
         try:
             rss = int(re.search(r"VmRSS:\s+(\d+) kB", status.read_text()).group(1)) * 1024
@@ -82,7 +90,7 @@ def _sample_rss(process: subprocess.Popen, manifest: Path, peaks: dict, interval
         except (OSError, AttributeError, ValueError):  # the child is exiting, or a file is being replaced
             time.sleep(interval_s)
             continue
-        phase = "recording" if recording else "scoring"
+        phase = "recording" if recording else "report" if (run_dir / "summary.parquet").is_file() else "scoring"
         peaks[phase] = max(peaks[phase], rss)
         time.sleep(interval_s)
 
@@ -93,17 +101,17 @@ def measure(n_trucks: int, duration_s: float, workdir: Path) -> dict:
     Returns
     -------
     dict
-        ``peak_rss_bytes`` (kernel, whole child), ``recording_bytes`` and
-        ``scoring_bytes`` (sampled peaks per phase), ``truck_steps``,
+        ``peak_rss_bytes`` (kernel, whole child), ``recording_bytes``,
+        ``scoring_bytes`` and ``report_bytes`` (sampled peaks per phase), ``truck_steps``,
         ``wall_s``, ``returncode``.
     """
     run_dir = workdir / "run"
     command = [sys.executable, "-m", "runner.bench_memory", "--child", str(run_dir),
                "--trucks", str(n_trucks), "--duration-s", str(duration_s)]
-    peaks = {"recording": 0, "scoring": 0}
+    peaks = dict.fromkeys(PHASES, 0)
     t0 = time.perf_counter()
     process = subprocess.Popen(command)
-    sampler = threading.Thread(target=_sample_rss, args=(process, run_dir / "manifest.json", peaks), daemon=True)
+    sampler = threading.Thread(target=_sample_rss, args=(process, run_dir, peaks), daemon=True)
     sampler.start()
     returncode = process.wait()
     wall_s = time.perf_counter() - t0
@@ -111,9 +119,8 @@ def measure(n_trucks: int, duration_s: float, workdir: Path) -> dict:
     peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     run_json = run_dir / "run.json"
     truck_steps = json.loads(run_json.read_text())["truck_steps"] if run_json.is_file() else 0
-    return {"peak_rss_bytes": peak_kib * 1024, "recording_bytes": peaks["recording"],
-            "scoring_bytes": peaks["scoring"], "truck_steps": truck_steps, "wall_s": wall_s,
-            "returncode": returncode}
+    return {"peak_rss_bytes": peak_kib * 1024, **{f"{phase}_bytes": peaks[phase] for phase in PHASES},
+            "truck_steps": truck_steps, "wall_s": wall_s, "returncode": returncode}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -136,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     ok = result["returncode"] == 0 and result["peak_rss_bytes"] <= LIMIT_BYTES
     print(f"peak_rss_mb={result['peak_rss_bytes'] / 1e6:.0f} limit_mb={LIMIT_BYTES / 1e6:.0f} "
           f"truck_steps={result['truck_steps']} wall_s={result['wall_s']:.0f} "
-          f"recording_mb={result['recording_bytes'] / 1e6:.0f} scoring_mb={result['scoring_bytes'] / 1e6:.0f} "
+          + "".join(f"{phase}_mb={result[f'{phase}_bytes'] / 1e6:.0f} " for phase in PHASES) +
           f"{'PASS' if ok else 'FAIL'}")
     return 0 if ok else 1
 

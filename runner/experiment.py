@@ -84,6 +84,9 @@ class RunConfig:
         Also record SUMO's own energy-model wheel power
         (``true.sumo_wheel_power_W``), an independent check of the plant's
         ``true.wheel_power_W``.
+    report : bool
+        Write the run's ``report.md`` / ``report.html``
+        (:func:`analysis.report.write_report`) after its summary.
     """
 
     duration_s: float = 1200.0
@@ -95,6 +98,7 @@ class RunConfig:
     checkpoint: bool = True
     checkpoint_every_s: float = 30.0
     sumo_energy: bool = False
+    report: bool = True
 
     def __post_init__(self) -> None:
         if self.duration_s <= 0:

@@ -1,4 +1,4 @@
-"""One experiment from start to scores: scenario, loop, summary, all into one run directory.
+"""One experiment from start to scores: scenario, loop, summary, report, all into one run directory.
 
 See :mod:`analysis.runs` for the layout of the directory written here.
 """
@@ -6,6 +6,7 @@ See :mod:`analysis.runs` for the layout of the directory written here.
 from __future__ import annotations
 
 import dataclasses
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,15 +24,41 @@ from sumo_net.scenario import Scenario
 from sumo_net.user_scenario import scenario_for
 
 
+class ReportError(RuntimeError):
+    """The run's report failed after its results were written; the message says how to re-make it."""
+
+
 @dataclass
 class RunResult:
-    """Where a run wrote its results and how it ended."""
+    """Where a run wrote its results and how it ended; ``report``: the files of its report (empty if none)."""
 
     run_dir: Path
     run_id: str
     outcome: LoopOutcome
     summary: pd.DataFrame
     fleet: pd.DataFrame
+    report: list[Path] = dataclasses.field(default_factory=list)
+
+
+def write_run_report(run_dir: Path, progress: bool) -> list[Path]:
+    """:func:`analysis.report.write_report` of a finished run; with ``progress`` say so on stderr.
+
+    Raises
+    ------
+    ReportError
+        The report failed (chained to the cause); the run's results stay
+        written and the message says how to re-make the report.
+    """
+    from analysis.report import write_report
+
+    try:
+        files = write_report(run_dir)
+    except Exception as err:  # every cause: the run itself must not be lost with it
+        raise ReportError(f"{run_dir}: the run itself is complete (summary.parquet, steps/), but its report failed: "
+                          f"{type(err).__name__}: {err}; re-make it with: massgrade report {run_dir}") from err
+    if progress:
+        print(f"massgrade: wrote {files[0]} and {files[1].name} ({len(files) - 2} figures and tables)", file=sys.stderr)
+    return files
 
 
 def truck_table(fleet: dict[str, FleetEntry]) -> pa.Table:
@@ -77,7 +104,7 @@ def prepare_scenario(experiment: Experiment, run_dir: Path) -> Scenario:
 
 
 def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True, resume: bool = False) -> RunResult:
-    """Build the scenario, drive it, record every step and score the run.
+    """Build the scenario, drive it, record every step, score the run and write its report.
 
     Parameters
     ----------
@@ -92,6 +119,9 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
 
     Raises
     ------
+    ReportError
+        With ``[run] report = true``: the report failed after the results
+        were written (:func:`write_run_report`).
     ValueError
         ``resume`` and ``run_dir`` holds a run of another experiment.
     FileNotFoundError
@@ -101,7 +131,8 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
     -------
     RunResult
         Also when the run was interrupted: then ``outcome.interrupted`` names
-        the signal and the summary covers the steps recorded until then.
+        the signal, the summary covers the steps recorded until then and no
+        report is written (the resumed run writes it).
     """
     run_dir = Path(run_dir)
     if resume:
@@ -142,4 +173,5 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
     )
     summary = summarize_run(run_dir)
     write_parquet(run_dir / "summary.parquet", pa.Table.from_pandas(summary, preserve_index=False))
-    return RunResult(run_dir, experiment.run_id, outcome, summary, fleet_table(summary))
+    report = write_run_report(run_dir, progress) if experiment.run.report and not outcome.interrupted else []
+    return RunResult(run_dir, experiment.run_id, outcome, summary, fleet_table(summary), report)

@@ -94,11 +94,12 @@ def hand_made_run(tmp_path) -> Path:
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory) -> Path:
     """A tiny real run shared by the analysis tests: four trucks (one per route of the default
-    network) for 60 s through libsumo, 10 s warm-up, the paper's faults."""
+    network) for 60 s through libsumo, 10 s warm-up, the paper's faults; no report (the tests make their own)."""
     from runner.experiment import parse_experiment
     from runner.run import run_experiment
 
-    doc = {"name": "tiny", "seed": 5, "run": {"duration_s": 60.0}, "fleet": {"n_trucks": 4}, "faults": "paper",
+    doc = {"name": "tiny", "seed": 5, "run": {"duration_s": 60.0, "report": False}, "fleet": {"n_trucks": 4},
+           "faults": "paper",
            "scoring": {"warmup_s": 10.0, "converged_window_s": 10.0}}
     run_dir = tmp_path_factory.mktemp("tiny") / "run"
     run_experiment(parse_experiment(doc, "tiny.toml", Path.cwd()), run_dir, progress=False)

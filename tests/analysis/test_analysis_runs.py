@@ -7,7 +7,8 @@ import json
 import pandas as pd
 import pytest
 
-from analysis.runs import chunk_paths, read_json, read_steps, read_trucks, step_columns
+from analysis.runs import (chunk_paths, partition_trucks, read_json, read_steps, read_trucks, step_columns, truck_groups,
+                           truck_row_counts)
 
 
 def test_chunk_paths_are_the_manifest_chunks_in_order_not_temp_or_unlisted_files(hand_made_run):
@@ -54,3 +55,30 @@ def test_read_trucks_gives_the_truck_table(hand_made_run):
     trucks = read_trucks(hand_made_run)
     assert list(trucks["truck_id"]) == ["truck_a", "truck_b"]
     assert list(trucks["mass_true_kg"]) == [10_000.0, 20_000.0]
+
+
+def test_truck_row_counts_count_each_trucks_rows_in_the_order_they_first_appear(hand_made_run):
+    counts = truck_row_counts(hand_made_run)
+    assert counts.to_dict() == {"truck_a": 100, "truck_b": 100} and list(counts.index) == ["truck_a", "truck_b"]
+    assert counts.sum() == len(read_steps(hand_made_run, ["t_s"]))
+
+
+def test_partition_keeps_whole_trucks_in_order_within_the_row_limit():
+    rows = pd.Series({"a": 5, "b": 3, "c": 4, "d": 10, "e": 1})
+    assert partition_trucks(rows, 8) == [["a", "b"], ["c"], ["d"], ["e"]]  # d alone although above the limit
+    assert partition_trucks(rows, 100) == [["a", "b", "c", "d", "e"]]
+    assert partition_trucks(rows.iloc[:0], 8) == []
+    with pytest.raises(ValueError, match="max_rows = 0 must be an integer >= 1"):
+        partition_trucks(rows, 0)
+
+
+def test_reading_a_group_of_trucks_gives_exactly_their_rows_in_recorded_order(tiny_run):
+    everything = read_steps(tiny_run, ["t_s", "truck_id", "edge", "imm_ckf.slope_rad"])
+    groups = truck_groups(tiny_run, max_rows=700)
+    assert len(groups) >= 3 and sorted(sum(groups, [])) == sorted(everything["truck_id"].astype(str).unique())
+    assert truck_groups(tiny_run) == [list(truck_row_counts(tiny_run).index)]  # a small run is one group
+    for group in groups:
+        part = read_steps(tiny_run, ["t_s", "truck_id", "edge", "imm_ckf.slope_rad"], trucks=group)
+        expected = everything[everything["truck_id"].astype(str).isin(group)].reset_index(drop=True)
+        pd.testing.assert_frame_equal(part.astype({"truck_id": str, "edge": str}),
+                                      expected.astype({"truck_id": str, "edge": str}), check_exact=True)

@@ -21,7 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from analysis.runs import chunk_paths, read_steps
+from analysis.runs import chunk_paths, read_steps, truck_groups
 from analysis.summary import (
     FLEET_METRICS, SETTLING_BANDS, estimate_columns, fleet_means, fleet_table, format_fleet_table, settling_times,
     summarize_run,
@@ -245,3 +245,8 @@ def test_fleet_table_means_and_intervals_come_from_the_per_truck_rows(tiny_run):
         assert (finite[f"{column}_ci_low"] <= finite[column]).all() and (finite[column] <= finite[f"{column}_ci_high"]).all()
         assert (finite[f"{column}_ci_low"] < finite[f"{column}_ci_high"]).all()
     assert set(FLEET_METRICS) <= set(summary.columns)
+
+
+def test_summary_read_in_groups_of_trucks_is_bit_identical_to_one_read(tiny_run):
+    assert len(truck_groups(tiny_run, max_rows=700)) >= 3
+    pd.testing.assert_frame_equal(summarize_run(tiny_run, max_rows=700), summarize_run(tiny_run), check_exact=True)

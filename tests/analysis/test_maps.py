@@ -3,7 +3,8 @@
 Four trucks for 60 s (tests/analysis/conftest.py).  The per-edge RMSE is
 recomputed here from the raw step files; the edgeData file is parsed back
 and loaded by SUMO's own weights reader; the true slope integrated along
-each route reproduces the designed altitude.
+each route reproduces the designed altitude.  Read in groups of one truck,
+the run maps to the same tables; a route without trucks maps to empty figures.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from analysis.maps import METRICS, distance_profile, run_map, select_routes, wri
 from analysis.network_plot import NetworkShapes
 from analysis.runs import read_json, read_steps
 from analysis.samples import read_scored
-from analysis.segments import station_m
+from analysis.segments import station_m, truck_bin_means
 from runner.cli import main
 from sumo_net.netbuild import sumo_binary
 from sumo_net.scenario import Scenario
@@ -49,17 +50,21 @@ def _raw_scored(tiny_run) -> pd.DataFrame:
     return raw[raw["t_s"] - raw.groupby("truck_id", observed=True)["t_s"].transform("min") >= warmup]
 
 
-def test_distance_profile_quantiles_per_bin_match_linear_interpolation():
-    # bin 0 holds the errors 1..11 (quantile at position p·10 of the sorted values), bin 2 holds a single 5
-    s = np.concatenate([np.linspace(1.0, 49.0, 11), [120.0], [np.nan]])
-    error = np.concatenate([np.arange(1.0, 12.0), [5.0], [100.0]])
-    profile = distance_profile(s, error, bin_m=50.0)
+def test_distance_profile_is_quantiles_over_trucks_of_each_trucks_bin_mean():
+    # bin 0: eleven trucks with mean errors 1..11 (each the mean of k − 1 and k + 1), quantile at position p·10 of
+    # the sorted means; bin 2: one truck with a single 5; a NaN station is left out
+    means = np.arange(1.0, 12.0)
+    s = np.concatenate([np.full(22, 10.0), [120.0], [np.nan]])
+    error = np.concatenate([np.repeat(means, 2) + np.tile([-1.0, 1.0], 11), [5.0], [100.0]])
+    ids = np.concatenate([np.repeat([f"t{k:02d}" for k in range(11)], 2), ["t00"], ["t01"]])
+    profile = distance_profile([truck_bin_means(s, error, ids, 50.0)], bin_m=50.0)
     assert profile["s_mid_m"].tolist() == [25.0, 125.0]
-    assert profile["n_samples"].tolist() == [11, 1]
+    assert profile["n_samples"].tolist() == [22, 1] and profile["n_trucks"].tolist() == [11, 1]
+    assert profile.loc[0, ["q10", "q50", "q90"]].tolist() == pytest.approx(np.quantile(means, [0.1, 0.5, 0.9]))
     assert profile.loc[0, ["q10", "q50", "q90"]].tolist() == pytest.approx([2.0, 6.0, 10.0])
     assert profile.loc[1, ["q10", "q50", "q90"]].tolist() == pytest.approx([5.0, 5.0, 5.0])
-    with pytest.raises(ValueError, match="bin_m"):
-        distance_profile(s, error, bin_m=0.0)
+    with pytest.raises(ValueError, match="length_m = 0.0 must be > 0"):
+        truck_bin_means(s, error, ids, 0.0)
 
 
 def test_unknown_route_is_named_with_the_routes_there_are():
@@ -108,7 +113,8 @@ def test_network_edge_rmse_equals_a_recomputation_from_the_raw_steps(tiny_run, t
         assert table.loc[edge, "n_samples"] == len(group)
         assert table.loc[edge, "n_trucks"] == group["truck_id"].nunique()
         assert table.loc[edge, "imm_ckf.slope_rmse_deg"] == pytest.approx(math.sqrt(np.mean(e**2)), rel=1e-9)
-        assert table.loc[edge, "imm_ckf.slope_p95_deg"] == pytest.approx(np.percentile(np.abs(e), 95), rel=1e-9)
+        per_truck = pd.Series(np.abs(e)).groupby(group["truck_id"].astype(str).to_numpy()).quantile(0.95)
+        assert table.loc[edge, "imm_ckf.slope_median_truck_p95_deg"] == pytest.approx(np.median(per_truck), rel=1e-9)
     shared = table.loc["access_a_0", "routes"].split(";")
     assert len(shared) > 1  # the default network's routes share their access road: one row for it
 
@@ -139,7 +145,7 @@ def test_edgedata_has_every_metric_of_every_estimator_equal_to_edges_csv(tiny_ru
     assert sorted(edges) == sorted(driven.index)
     expected = ["n_samples", "n_trucks"] + [f"{v}.{q}_{m}_{u}" for v, q, u in
                                             (("imm_ckf", "slope", "deg"), ("ckf_dynamic", "slope", "deg"),
-                                             ("mffrls", "mass", "pct")) for m in ("rmse", "bias", "p95")]
+                                             ("mffrls", "mass", "pct")) for m in ("rmse", "bias", "median_truck_p95")]
     for edge_id, attributes in edges.items():
         assert float(attributes["sampledSeconds"]) == pytest.approx(0.1 * driven.loc[edge_id, "n_samples"])
         for column in expected:
@@ -190,7 +196,10 @@ def test_the_true_slope_integrated_per_segment_reproduces_the_designed_altitude(
     checked = 0
     for route, rows in scored.steps.groupby("route").indices.items():
         designed = truth[truth["route"] == route].drop_duplicates("s_m")
-        bands = segment_slope_bands(scored.steps.iloc[rows], s[rows], "true.slope_rad", 50.0)
+        route_steps = scored.steps.iloc[rows]
+        per_truck = truck_bin_means(s[rows], route_steps["true.slope_rad"].to_numpy(),
+                                    route_steps["truck_id"].to_numpy(), 50.0)
+        bands = segment_slope_bands([per_truck], 50.0)
         s_hat, z_hat = segment_altitude(bands["segment"].to_numpy(), bands["q50"].to_numpy(), 50.0,
                                         designed["s_m"].to_numpy(), designed["z_m"].to_numpy())
         finite = np.isfinite(z_hat)
@@ -208,8 +217,9 @@ def test_bias_map_and_mass_map(tiny_run, tmp_path):
     counts = write_maps(tiny_run, tmp_path, metric="n_trucks", per_estimator=True)  # a count: one panel, no copies
     assert [p.name for p in counts[:2]] == ["network_slope_n_trucks.png", "network_slope_n_trucks_detail.png"]
     assert not list(tmp_path.glob("network_slope_n_trucks_imm_ckf*.png"))
-    named = write_maps(tiny_run, tmp_path, ["imm_ckf"], metric="p95")  # the report's call: no per-estimator copy
-    assert [p.name for p in named[:2]] == ["network_slope_p95.png", "network_slope_p95_detail.png"]
+    named = write_maps(tiny_run, tmp_path, ["imm_ckf"], metric="median_truck_p95")  # the report's: no copy per estimator
+    assert [p.name for p in named[:2]] == ["network_slope_median_truck_p95.png",
+                                           "network_slope_median_truck_p95_detail.png"]
     assert named[2].name.startswith("elevation_")
 
 
@@ -236,7 +246,7 @@ def test_bad_input_names_what_is_available(tiny_run, tmp_path):
 
 
 def test_cli_map_prints_the_edge_table_and_exits_2_on_bad_input(tiny_run, tmp_path, capsys):
-    args = ["map", str(tiny_run), "--route", "highway", "--estimator", "imm_ckf", "--metric", "p95",
+    args = ["map", str(tiny_run), "--route", "highway", "--estimator", "imm_ckf", "--metric", "median_truck_p95",
             "--segment-m", "25", "--out", str(tmp_path)]
     assert main(args) == 0
     printed = capsys.readouterr().out.splitlines()
@@ -244,7 +254,48 @@ def test_cli_map_prints_the_edge_table_and_exits_2_on_bad_input(tiny_run, tmp_pa
     assert printed[1].split() == ["edge_id", "routes", "n_samples", "n_trucks", "mean_abs_grade_pct", "min_radius_m",
                                   "imm_ckf"]
     assert any(line.split()[0] == "access_a_0" for line in printed[2:])
-    assert (tmp_path / "network_slope_p95_imm_ckf.png").is_file()
+    assert (tmp_path / "network_slope_median_truck_p95_imm_ckf.png").is_file()
     assert (pd.read_csv(tmp_path / "segments.csv").eval("s_end_m - s_start_m") == 25.0).all()
     assert main(["map", str(tiny_run), "--metric", "mae", "--out", str(tmp_path)]) == 2
-    assert "metric = 'mae': expected one of rmse, bias, p95, n_samples, n_trucks" in capsys.readouterr().err
+    assert "metric = 'mae': expected one of rmse, bias, median_truck_p95, n_samples, n_trucks" in capsys.readouterr().err
+
+
+def test_a_run_read_one_truck_at_a_time_maps_to_the_same_tables(tiny_run, tiny_map, tmp_path, monkeypatch):
+    monkeypatch.setattr("analysis.runs.MAX_ROWS_PER_GROUP", 1)  # every truck a group of its own
+    grouped = run_map(tiny_run, estimators=ESTIMATORS, out_dir=tmp_path)
+    assert len(read_scored(tiny_run, []).steps["truck_id"].unique()) >= 3
+    for name in ("edges", "route_edges", "segments"):
+        pd.testing.assert_frame_equal(getattr(grouped, name), getattr(tiny_map, name), check_exact=False, rtol=1e-12)
+    assert [p.name for p in grouped.files] == [p.name for p in tiny_map.files]
+
+
+def _without_truck(run_dir, out_dir, truck: str):
+    """A copy of a run directory whose steps and truck table lack one truck (its route then has no trucks)."""
+    import pyarrow.parquet as pq
+
+    shutil.copytree(run_dir, out_dir, ignore=shutil.ignore_patterns("maps", "checkpoint"))
+    for path in sorted((out_dir / "steps").glob("part-*.parquet")):
+        table = pq.read_table(path)
+        pq.write_table(table.filter(pc_not_equal(table["truck_id"], truck)), path)
+    trucks = pd.read_parquet(out_dir / "trucks.parquet")
+    trucks[trucks["truck_id"] != truck].to_parquet(out_dir / "trucks.parquet", index=False)
+    return out_dir
+
+
+def pc_not_equal(column, value):
+    import pyarrow.compute as pc
+
+    return pc.not_equal(column.cast("string"), value)
+
+
+def test_a_route_without_trucks_gets_empty_profiles_and_untravelled_edges(tiny_run, tmp_path):
+    trucks = pd.read_parquet(tiny_run / "trucks.parquet")
+    gone = trucks.iloc[0]
+    run = _without_truck(tiny_run, tmp_path / "run", gone["truck_id"])
+    assert gone["route"] not in set(trucks["route"].iloc[1:])  # one truck per route: its route is empty now
+    result = run_map(run, estimators=["imm_ckf"], out_dir=tmp_path / "maps")
+    on_route = result.route_edges[result.route_edges["route"] == gone["route"]]
+    assert len(on_route) > 0 and (on_route["n_samples"] == 0).all()
+    assert gone["route"] not in set(result.segments["route"])
+    assert (tmp_path / "maps" / f"elevation_{gone['route']}.png").is_file()
+    assert (tmp_path / "maps" / f"along_{gone['route']}.png").is_file()

@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 
 from analysis.conditions import DrivingConditions, condition_truck_scores
-from analysis.runs import read_json, read_steps
+from analysis.runs import read_json, read_steps, truck_groups
 from analysis.samples import read_scored
 from analysis.scores import ALL, FILES, SCORE_METRICS, fleet_scores, metric_table, score_run, write_scores
 from analysis.summary import fleet_means
@@ -255,3 +255,14 @@ def test_a_run_shorter_than_the_warm_up_gets_empty_score_files_and_says_so(tiny_
     scores = score_run(short)
     assert scores.summary.empty and scores.truck_conditions.empty and scores.fleet.empty
     assert pd.read_csv(short / "fleet_scores.csv").empty and "rmse_ci_low" in pd.read_csv(short / "fleet_scores.csv")
+
+
+def test_scores_read_in_groups_of_trucks_equal_one_read(tiny_run, tiny_scores):
+    scores, _paths, _out = tiny_scores
+    grouped = score_run(tiny_run, seed=3, max_rows=700)  # at least three groups of whole trucks
+    assert len(truck_groups(tiny_run, max_rows=700)) >= 3
+    for name in ("summary", "truck_conditions", "fleet"):  # per truck, and fleet means of per-truck values
+        pd.testing.assert_frame_equal(getattr(grouped, name), getattr(scores, name), check_exact=True)
+    # pooled over samples: merged from the groups' sums, equal up to the order of summation
+    pd.testing.assert_frame_equal(grouped.conditions, scores.conditions, check_exact=False, rtol=1e-12, atol=0)
+    assert (grouped.conditions["n_trucks"] > 1).any()  # labels shared by trucks of different groups

@@ -3,7 +3,9 @@
 Hand-built: a route r1 of two edges whose SUMO lane position runs 1 % ahead
 of the horizontal station (p = 1.01·(s − s_start)), its first edge shared
 with a second route r2; estimates off by a constant per (route, edge), so
-each group's RMSE is |c|, its bias c and its p95 |c|.
+each group's RMSE is |c|, its bias c and its median over trucks of the
+per-truck p95 of |e| |c|.  Tables collected over several groups of trucks
+equal the tables of all samples at once.
 """
 
 from __future__ import annotations
@@ -16,8 +18,8 @@ import pytest
 
 from analysis.elevation import segment_altitude, segment_slope_bands
 from analysis.samples import add_errors
-from analysis.segments import (grouped_accuracy, network_edge_accuracy, route_edge_accuracy, segment_accuracy,
-                               station_m)
+from analysis.segments import (SegmentAccuracy, grouped_accuracy, grouped_sums, quantiles_over_trucks, station_m,
+                               truck_bin_means)
 
 DEG = 180.0 / math.pi
 VARIANTS = {"s1": ["slope"], "m1": ["mass"]}
@@ -60,11 +62,23 @@ def _steps() -> pd.DataFrame:
     return add_errors(pd.concat(parts, ignore_index=True), VARIANTS)
 
 
+def _tables(steps: pd.DataFrame, s_m: np.ndarray | None = None, length_m: float = 50.0) -> SegmentAccuracy:
+    """The three tables of ``steps`` read at once (stations: NaN unless given)."""
+    s_m = np.full(len(steps), np.nan) if s_m is None else s_m
+    return SegmentAccuracy(_edges(), VARIANTS, length_m).add(steps, s_m)
+
+
+def _slope_bands(steps: pd.DataFrame, s_m: np.ndarray, column: str, length_m: float) -> pd.DataFrame:
+    ids = steps["truck_id"].to_numpy()
+    return segment_slope_bands([truck_bin_means(s_m, steps[column].to_numpy(), ids, length_m)], length_m)
+
+
 def _random_samples(n: int = 3000, seed: int = 7) -> pd.DataFrame:
     rng = np.random.default_rng(seed)
     frame = pd.DataFrame({"truck_id": rng.choice(["t1", "t2", "t3", "t4"], n),
                           "route": rng.choice(["r1", "r2"], n), "s_m": rng.uniform(0.0, 500.0, n),
                           "s1.slope_error": rng.normal(0.2, 1.0, n), "m1.mass_error": rng.standard_t(3, n)})
+    frame["edge"] = np.where(frame["s_m"] < 250.0, "a", "b")
     frame.loc[::97, "s_m"] = np.nan  # off the route: no segment
     return frame
 
@@ -81,11 +95,11 @@ def test_station_inverts_the_lane_position_map_and_is_nan_off_the_route():
 
 
 def test_constant_error_per_route_edge_gives_that_rmse_bias_and_p95():
-    table = route_edge_accuracy(_steps(), _edges(), VARIANTS).set_index(["route", "edge_id"])
+    table = _tables(_steps()).route_edges.set_index(["route", "edge_id"])
     for key, error in SLOPE_ERROR_DEG.items():
         assert table.loc[key, "s1.slope_rmse_deg"] == pytest.approx(abs(error), rel=1e-9)
         assert table.loc[key, "s1.slope_bias_deg"] == pytest.approx(error, rel=1e-9)
-        assert table.loc[key, "s1.slope_p95_deg"] == pytest.approx(abs(error), rel=1e-9)
+        assert table.loc[key, "s1.slope_median_truck_p95_deg"] == pytest.approx(abs(error), rel=1e-9)
         assert table.loc[key, "m1.mass_rmse_pct"] == pytest.approx(abs(MASS_ERROR_PCT[key]), rel=1e-9)
         assert table.loc[key, "m1.mass_bias_pct"] == pytest.approx(MASS_ERROR_PCT[key], rel=1e-9)
     # per route the shared edge a is counted apart: two trucks of r1, one of r2
@@ -94,7 +108,7 @@ def test_constant_error_per_route_edge_gives_that_rmse_bias_and_p95():
 
 
 def test_untravelled_edge_keeps_its_row_with_zero_samples_and_no_metrics():
-    table = route_edge_accuracy(_steps(), _edges(), VARIANTS)
+    table = _tables(_steps()).route_edges
     assert list(zip(table["route"], table["edge_id"])) == [("r1", "a"), ("r1", "b"), ("r2", "c"), ("r2", "a")]
     row = table.set_index(["route", "edge_id"]).loc[("r2", "c")]
     assert row["n_samples"] == 0 and row["n_trucks"] == 0
@@ -103,41 +117,43 @@ def test_untravelled_edge_keeps_its_row_with_zero_samples_and_no_metrics():
 
 def test_a_network_edge_shared_by_two_routes_is_one_row_pooling_both():
     steps = _steps()
-    table = network_edge_accuracy(steps, _edges(), VARIANTS).set_index("edge_id")
+    table = _tables(steps).network_edges.set_index("edge_id")
     assert list(table.index) == ["a", "b", "c"]
     assert table.loc["a", "routes"] == "r1;r2" and table.loc["b", "routes"] == "r1"
     assert table.loc["a", ["n_samples", "n_trucks"]].tolist() == [50, 3]
-    e = steps.loc[steps["edge"] == "a", "s1.slope_error"].to_numpy()  # 40 samples at 0.5°, 10 at 2°
+    on_a = steps[steps["edge"] == "a"]  # t1, t2: 20 samples at 0.5° each, t3: 10 at 2°
     assert table.loc["a", "s1.slope_rmse_deg"] == pytest.approx(math.sqrt((40 * 0.25 + 10 * 4.0) / 50), rel=1e-9)
     assert table.loc["a", "s1.slope_bias_deg"] == pytest.approx((40 * 0.5 + 10 * 2.0) / 50, rel=1e-9)
-    assert table.loc["a", "s1.slope_p95_deg"] == pytest.approx(np.percentile(np.abs(e), 95), rel=1e-12)
+    per_truck = on_a.groupby("truck_id")["s1.slope_error"].apply(lambda e: np.percentile(np.abs(e), 95))
+    assert table.loc["a", "s1.slope_median_truck_p95_deg"] == pytest.approx(np.median(per_truck), rel=1e-12) == 0.5
     assert table["n_samples"].sum() == len(steps)
-    assert table.loc["c", "n_samples"] == 0 and np.isnan(table.loc["c", "m1.mass_p95_pct"])
+    assert table.loc["c", "n_samples"] == 0 and np.isnan(table.loc["c", "m1.mass_median_truck_p95_pct"])
 
 
 def test_samples_off_the_scenario_edges_are_left_out_of_the_network_table():
     steps = _steps()
     steps.loc[:4, "edge"] = ":junction_0_0"
-    table = network_edge_accuracy(steps, _edges(), VARIANTS)
+    table = _tables(steps).network_edges
     assert table["n_samples"].sum() == len(steps) - 5
 
 
 def test_grouped_accuracy_matches_numpy_per_group():
     frame = _random_samples()
-    table = grouped_accuracy(frame, ["route"], VARIANTS).set_index("route")
+    table = grouped_accuracy([grouped_sums(frame, ["route"], VARIANTS)], ["route"], VARIANTS).set_index("route")
     for route, group in frame.groupby("route"):
         for variant, quantity, unit in (("s1", "slope", "deg"), ("m1", "mass", "pct")):
             e = group[f"{variant}.{quantity}_error"].to_numpy()
             assert table.loc[route, f"{variant}.{quantity}_rmse_{unit}"] == pytest.approx(np.sqrt(np.mean(e**2)))
             assert table.loc[route, f"{variant}.{quantity}_bias_{unit}"] == pytest.approx(np.mean(e))
-            assert table.loc[route, f"{variant}.{quantity}_p95_{unit}"] == pytest.approx(np.percentile(np.abs(e), 95))
+            per_truck = [np.percentile(np.abs(g), 95) for _, g in group.groupby("truck_id")[f"{variant}.{quantity}_error"]]
+            assert table.loc[route, f"{variant}.{quantity}_median_truck_p95_{unit}"] == pytest.approx(np.median(per_truck))
         assert table.loc[route, "n_trucks"] == group["truck_id"].nunique()
 
 
 def test_segments_match_numpy_and_their_weighted_rmse_squared_is_the_pooled_one():
     frame = _random_samples()
     s = frame["s_m"].to_numpy()
-    table = segment_accuracy(frame, s, VARIANTS, length_m=50.0)
+    table = SegmentAccuracy(_edges(), VARIANTS, 50.0).add(frame, s).segments
     mapped = frame[np.isfinite(s)]
     assert table["n_samples"].sum() == len(mapped)
     j = np.floor(mapped["s_m"].to_numpy() / 50.0)
@@ -151,7 +167,7 @@ def test_segments_match_numpy_and_their_weighted_rmse_squared_is_the_pooled_one(
         weighted = np.sum(group["n_samples"] * group["m1.mass_rmse_pct"] ** 2)
         assert weighted == pytest.approx(pooled.size * np.mean(pooled**2), rel=1e-10)
     with pytest.raises(ValueError, match="segment length_m = 0.0 must be > 0"):
-        segment_accuracy(frame, s, VARIANTS, length_m=0.0)
+        SegmentAccuracy(_edges(), VARIANTS, 0.0)
 
 
 def test_slope_bands_are_quantiles_over_trucks_of_each_trucks_segment_mean():
@@ -159,7 +175,7 @@ def test_slope_bands_are_quantiles_over_trucks_of_each_trucks_segment_mean():
     steps = pd.DataFrame({"truck_id": ["t1", "t1", "t2", "t3", "t4", "t1"],
                           "slope": [0.0, 2.0, 2.0, 3.0, 10.0, 5.0]})
     s = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 12.0])
-    bands = segment_slope_bands(steps, s, "slope", length_m=10.0)
+    bands = _slope_bands(steps, s, "slope", length_m=10.0)
     assert bands["segment"].tolist() == [0, 1] and bands["n_trucks"].tolist() == [4, 1]
     means = np.array([1.0, 2.0, 3.0, 10.0])
     assert bands.loc[0, ["q10", "q50", "q90"]].tolist() == pytest.approx(np.quantile(means, [0.1, 0.5, 0.9]))
@@ -183,7 +199,7 @@ def test_altitude_from_sampled_true_slopes_stays_within_the_discretisation_error
     a, length = 3e-5, 50.0
     s = np.arange(0.0, 3000.0, 1.0) + 0.5
     steps = pd.DataFrame({"truck_id": "t1", "slope": np.arctan(2 * a * s)})
-    bands = segment_slope_bands(steps, s, "slope", length)
+    bands = _slope_bands(steps, s, "slope", length)
     s_true = np.linspace(0.0, 3000.0, 3001)
     s_hat, z_hat = segment_altitude(bands["segment"].to_numpy(), bands["q50"].to_numpy(), length, s_true,
                                     a * s_true**2)
@@ -198,3 +214,34 @@ def test_a_segment_without_data_breaks_the_profile_and_restarts_at_the_truth():
     np.testing.assert_array_equal(s_hat[:3], [0.0, 100.0, 200.0])
     assert np.isnan(s_hat[3]) and np.isnan(z_hat[3])
     np.testing.assert_allclose(z_hat[[0, 1, 2, 4, 5]], [0.0, 0.0, 0.0, 50.0, 50.0])
+
+
+def test_tables_collected_over_groups_of_trucks_equal_the_tables_of_all_samples():
+    frame = _random_samples(n=6000, seed=3)
+    s = frame["s_m"].to_numpy()
+    whole = _tables(frame, s)
+    split = SegmentAccuracy(_edges(), VARIANTS, 50.0)
+    for trucks in (["t1"], ["t2", "t3"], ["t4"]):
+        rows = frame["truck_id"].isin(trucks).to_numpy()
+        split.add(frame[rows], s[rows])
+    for name in ("route_edges", "network_edges", "segments"):
+        pd.testing.assert_frame_equal(getattr(split, name), getattr(whole, name), check_exact=False, rtol=1e-12)
+    assert (whole.segments["n_trucks"] > 1).any()  # the groups' trucks meet in segments: n_trucks adds up there
+
+
+def test_quantiles_over_trucks_of_each_trucks_bin_mean_against_numpy():
+    rng = np.random.default_rng(11)
+    s = rng.uniform(0.0, 300.0, 2000)
+    value = rng.normal(0.0, 1.0, 2000)
+    ids = rng.choice([f"t{k}" for k in range(7)], 2000)
+    bands = quantiles_over_trucks([truck_bin_means(s, value, ids, 100.0)], (0.1, 0.5, 0.9))
+    assert bands["bin"].tolist() == [0, 1, 2]
+    for _, row in bands.iterrows():
+        rows = np.floor(s / 100.0) == row["bin"]
+        means = pd.Series(value[rows]).groupby(ids[rows]).mean().to_numpy()
+        assert (row["n_samples"], row["n_trucks"]) == (rows.sum(), means.size)
+        assert row[["q10", "q50", "q90"]].tolist() == pytest.approx(np.quantile(means, [0.1, 0.5, 0.9]), rel=1e-12)
+    empty = quantiles_over_trucks([truck_bin_means(s[:0], value[:0], ids[:0], 100.0)], (0.1, 0.5, 0.9))
+    assert empty.empty and list(empty.columns) == ["bin", "n_samples", "n_trucks", "q10", "q50", "q90"]
+    with pytest.raises(ValueError, match="segment length_m = -1.0 must be > 0"):
+        truck_bin_means(s, value, ids, -1.0)

@@ -19,5 +19,6 @@ def test_measure_reports_the_childs_run_and_a_peak_above_every_sample(tmp_path):
     result = measure(20, 20.0, tmp_path)
     assert result["returncode"] == 0
     assert 0 < result["truck_steps"] <= 20 * 200
-    sampled = max(result["recording_bytes"], result["scoring_bytes"])
+    sampled = max(result["recording_bytes"], result["scoring_bytes"], result["report_bytes"])
     assert 50e6 < sampled <= result["peak_rss_bytes"] < 2e9  # kernel peak (KiB → bytes) ≥ any VmRSS sample
+    assert (tmp_path / "run" / "report.md").is_file()  # the measured run ends with its report

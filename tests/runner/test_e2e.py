@@ -3,7 +3,8 @@
 Four runs of the same four-truck, two-minute experiment are made once per
 module (each a real scenario built with netconvert and driven by libsumo):
 ``base`` (seed 3), ``repeat`` (seed 3 again), ``other_seed`` (seed 4) and
-``decimated`` (seed 3, ``record_every = 5``).  The tests read their files
+``decimated`` (seed 3, ``record_every = 5``); the last two without their
+report, which ``base`` and ``repeat`` write at the end.  The tests read their files
 back with :mod:`analysis.runs` and pyarrow and check them against the
 experiment, against each other and against metrics recomputed here with numpy.
 """
@@ -26,7 +27,7 @@ from estimators.bank import EstimatorBank
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS, Frame, VehicleParams
 from estimators.registry import create
 from runner.experiment import Experiment, parse_experiment
-from runner.run import run_experiment
+from runner.run import ReportError, run_experiment, write_run_report
 from sumo_net.trucks import TRUCK_CLASSES
 
 N_TRUCKS = 4
@@ -66,8 +67,8 @@ def runs(tmp_path_factory) -> dict[str, tuple[Experiment, Path]]:
     docs = {
         "base": _document(),
         "repeat": _document(),
-        "other_seed": _document(seed=4),
-        "decimated": _document(run={"record_every": DECIMATION}),
+        "other_seed": _document(seed=4, run={"report": False}),
+        "decimated": _document(run={"record_every": DECIMATION, "report": False}),
     }
     made = {}
     for name, doc in docs.items():
@@ -368,3 +369,34 @@ def test_sumo_trouble_per_truck_in_run_json_reaches_the_summary(base, tmp_path):
     assert per_truck.loc[trucks[0]].tolist() == [2, 0, 0, True]
     assert per_truck.loc[trucks[1]].tolist() == [0, 1, 0, False]
     assert per_truck.drop(index=trucks[:2]).sum().tolist() == [0, 0, 0, 0]
+
+
+# --------------------------------------------------------------------------- the report at the end of the run
+
+
+def test_a_run_ends_with_its_report_linking_figures_that_exist(base, runs):
+    experiment, run_dir = base
+    report = (run_dir / "report.md").read_text()
+    assert experiment.run_id in report and "## Fleet table" in report and "## Maps" in report
+    links = [line.split("](")[1].rstrip(")") for line in report.splitlines() if line.startswith("![")]
+    assert links and all((run_dir / link).is_file() for link in links)
+    assert (run_dir / "report.html").is_file() and (run_dir / "maps" / "edges.csv").is_file()
+    assert not (runs["decimated"][1] / "report.md").exists()  # [run] report = false
+
+
+def test_the_report_says_what_it_wrote(base, capsys):
+    _experiment, run_dir = base
+    files = write_run_report(run_dir, progress=True)
+    assert files[:2] == [run_dir / "report.md", run_dir / "report.html"]
+    assert capsys.readouterr().err.startswith(f"massgrade: wrote {run_dir / 'report.md'} and report.html (")
+
+
+def test_a_failing_report_keeps_the_run_and_says_how_to_remake_it(tmp_path):
+    doc = _document(run={"duration_s": 30.0}, fleet={"n_trucks": 2}, scoring={"warmup_s": 5.0})
+    run_dir = tmp_path / "run"
+    (run_dir / "report.md").mkdir(parents=True)  # the report cannot be written over a directory
+    with pytest.raises(ReportError, match=r"the run itself is complete .* re-make it with: massgrade report ") as err:
+        run_experiment(parse_experiment(doc, "e2e.toml", Path.cwd()), run_dir, progress=False)
+    assert isinstance(err.value.__cause__, OSError) and str(run_dir) in str(err.value)
+    assert read_json(run_dir, "run.json")["status"] == "complete"
+    assert len(pd.read_parquet(run_dir / "summary.parquet")) > 0
