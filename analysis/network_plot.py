@@ -184,7 +184,7 @@ def plot_network(
     norm, cmap_name, note = colour_scale(values, kind)
     cmap = plt.get_cmap(cmap_name)
     x0, x1, y0, y1 = window if window is not None else shapes.extent
-    aspect = (x1 - x0) / max(y1 - y0, 1.0)
+    aspect = max(x1 - x0, 1.0) / max(y1 - y0, 1.0)  # a road along one axis is still a figure
     ncols = min(len(panels), 2 if aspect > WIDE_ASPECT else 3)
     nrows = -(-len(panels) // ncols)
     panel_width = (8.0 if aspect > WIDE_ASPECT else 5.5) if ncols > 1 else 12.0

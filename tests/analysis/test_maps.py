@@ -299,3 +299,12 @@ def test_a_route_without_trucks_gets_empty_profiles_and_untravelled_edges(tiny_r
     assert gone["route"] not in set(result.segments["route"])
     assert (tmp_path / "maps" / f"elevation_{gone['route']}.png").is_file()
     assert (tmp_path / "maps" / f"along_{gone['route']}.png").is_file()
+
+
+def test_a_network_of_one_straight_north_road_is_drawn(tmp_path):
+    from analysis.network_plot import plot_network
+
+    shapes = NetworkShapes({"climb": np.array([[0.0, 0.0], [0.0, 3000.0]])})  # no x extent
+    path = plot_network(shapes, {"est": pd.Series({"climb": 0.5})}, "error", "slope RMSE [deg]",
+                        {"climb": ("climb", "climb")}, "one road", tmp_path / "north.png")
+    assert matplotlib.image.imread(path).shape[0] > 100
