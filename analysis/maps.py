@@ -178,8 +178,9 @@ def plot_along(route: str, truth: pd.DataFrame, edge_starts_m: np.ndarray, profi
     clipped = limit > 0 and edges.max() > limit
     if clipped:
         error.set_ylim(-limit, limit)
-    band = "median and 10–90 % band" if with_bands else "median"
-    error.set(ylabel=f"{quantity} error [{unit}]\n({band} per bin" + (", axis clipped)" if clipped else ")"))
+    band = "median, 10–90 % band" if with_bands else "median"
+    error.set(ylabel=f"{quantity} error [{unit}]\n({band} over trucks\nof each truck's bin mean"
+                     + (", axis clipped)" if clipped else ")"))
     fig.legend(handles=error.get_lines()[: len(profiles)], loc="outside right upper", fontsize=8)
     curvature.plot(s_km, truth["curvature_1pm"] * 1000.0, "-", color="tab:brown", lw=1.0)
     curvature.set(xlabel="station s [km]", ylabel="curvature [1/km]\n(+ left)")
