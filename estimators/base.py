@@ -28,6 +28,8 @@ Output vocabulary
 ``updated``               bool: a measurement update was applied this step
 ``gated``                 bool: a present measurement was rejected (mass
                           supervision or chi-square innovation gate)
+``reset``                 bool: the slope filter's divergence monitor
+                          re-initialised it from this step's measurement
 ========================  ==================================================
 
 Every array has shape (N,) and is a **fresh array** (a copy of the state),
@@ -60,7 +62,10 @@ OUTPUT_KEYS: dict[str, str] = {
     "offset_mps2": "accelerometer offset estimate, m/s²",
     "updated": "a measurement update was applied this step",
     "gated": "a present measurement was rejected by supervision or chi-square gating",
+    "reset": "the divergence monitor re-initialised the slope filter from this step's measurement",
 }
+#: The outputs that are bool arrays (the others are float64).
+FLAG_OUTPUTS = ("updated", "gated", "reset")
 
 #: Standard gravity, m/s².
 GRAVITY = 9.80665

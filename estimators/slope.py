@@ -19,6 +19,36 @@ model finds inconsistent is exactly what the mode likelihoods are for.
 The first usable wheel speed after a reset initialises v; a_x needs two
 consecutive wheel speeds, so the filter starts updating one step later.
 
+Divergence monitor.  A gate that rejects a measurement keeps the
+prediction, and nothing guarantees that the filter ever accepts one again:
+when the model's law jumps (the dynamic model's drive F_t/m̂ when the mass
+source climbs from its lower bound, 2 t, to 25 t within 4 s on a 29.8 t
+truck, after β̂ had absorbed the 15-fold mass error at 0.38 rad), the a_x
+innovation leaves the gate, the prediction integrates the wrong law, the
+speed innovation grows like t² while S₀₀ grows only like Q₀₀·t, so
+NIS → ∞ and every later measurement is rejected too (the upper bound);
+once P₀₀ has exploded, NIS → 0 and the lower bound M1 rejects them (seen on
+a SUMO run: seed 3, 16 trucks, 600 s; ``ekf_dynamic_tuned`` rejected
+5463 steps in a row, ``imm_ckf`` 681).  So a slot whose present, usable
+measurements have all been rejected for ``reset_after_s`` (default 3 s,
+twice the longest healthy run of rejections measured with the paper's
+gate) is re-initialised from the current measurement,
+
+.. math::
+
+    \\hat v = v_w, \\qquad
+    \\hat\\beta = \\operatorname{clip}\\big(\\alpha^{-1}(v_w, a_x), \\pm\\beta_{max}\\big), \\qquad
+    P = \\operatorname{diag}(\\sigma^2_{v,0}, \\sigma^2_{\\beta,0}),
+
+(``AccelerationLaw.slope_for``: the slope at which this step's law predicts
+the measured a_x; β_max = :data:`MAX_SLOPE_RAD`), and the step is reported
+with ``reset`` (it is also ``gated``: its measurement failed the gate).  The
+IMM re-initialises both models, each from its own law, and μ to its initial
+value.  Steps without a usable measurement neither extend nor end a run of
+rejections.  The gate itself keeps the paper's semantics; in healthy
+operation the monitor never fires (longest run of rejections on that SUMO
+run: 14 steps with the paper's gate, 6 with the tuned one).
+
 How the paper's noise levels read at 10 Hz.  The paper gives Q and R per
 step of an unstated sample time, for noise-free TruckSim signals.  Read per
 0.1 s step, Q = diag(0.95, 1e-4) is a speed random walk of √(0.95/0.1) ≈
@@ -54,6 +84,12 @@ PAPER_MEASUREMENT_NOISE = (1e-3, 1e-3)
 PAPER_GATE = (0.02, 4.605)
 PAPER_COMPENSATOR_WEIGHT = (0.5e-2,) * 6
 PAPER_TRANSITION = ((0.98, 0.02), (0.01, 0.99))
+#: Largest slope a re-initialised filter starts from, rad (20°, a 36 % grade: steeper than any truck road).
+MAX_SLOPE_RAD = 0.35
+#: Consecutive time of rejected measurements after which the divergence monitor re-initialises a slot, s.
+DEFAULT_RESET_AFTER_S = 3.0
+#: Slack of the comparison of the summed step times with ``reset_after_s``, s.
+_TIME_TOLERANCE_S = 1e-9
 #: How ``process_noise`` is read: per filter step (the paper) or per second (spectral densities).
 NOISE_BASES = ("step", "second")
 
@@ -65,7 +101,7 @@ class _SlopeEstimatorBase(Estimator):
 
     def __init__(self, process_noise=PAPER_PROCESS_NOISE, measurement_noise=PAPER_MEASUREMENT_NOISE,
                  gate=PAPER_GATE, initial_speed_var: float = 1.0, initial_slope_std_rad: float = 0.05,
-                 process_noise_basis: str = "step"):
+                 process_noise_basis: str = "step", reset_after_s: float = DEFAULT_RESET_AFTER_S):
         owner = type(self).__name__
         self.process_noise = require_pair(owner, "process_noise", process_noise)
         require(process_noise_basis in NOISE_BASES, owner, "process_noise_basis", process_noise_basis,
@@ -82,6 +118,12 @@ class _SlopeEstimatorBase(Estimator):
         require(initial_slope_std_rad > 0, owner, "initial_slope_std_rad", initial_slope_std_rad, "a positive std")
         self.initial_speed_var = initial_speed_var
         self.initial_slope_std_rad = initial_slope_std_rad
+        try:
+            reset_s = float(reset_after_s)
+        except (TypeError, ValueError):
+            reset_s = np.nan
+        require(reset_s > 0, owner, "reset_after_s", reset_after_s, "a positive time in s (inf: never reset)")
+        self.reset_after_s = reset_s
 
     def _process_noise(self, dt: float, levels: tuple[float, float] | None = None) -> tuple[float, float]:
         """Q of one step from ``levels`` (default ``process_noise``): as given ("step"), or times Δt ("second")."""
@@ -117,6 +159,7 @@ class _SlopeEstimatorBase(Estimator):
         self._prior = np.empty_like(self.state_)
         self._posterior = np.empty_like(self.state_)
         self.prev_speed_ = np.empty(shape[-1])
+        self.gated_s_ = np.empty(shape[-1])
 
     def __setstate__(self, state: dict) -> None:
         """Unpickling (a run's checkpoint) copies ``v_ … P11_`` apart from ``state_``: rebind the views."""
@@ -128,11 +171,36 @@ class _SlopeEstimatorBase(Estimator):
         prior = (np.nan, 0.0, self.initial_speed_var, 0.0, self.initial_slope_std_rad**2)
         self.state_[..., slots] = np.reshape(prior, (5,) + (1,) * (self.state_.ndim - 1))
         self.prev_speed_[slots] = np.nan
+        self.gated_s_[slots] = 0.0
 
     def _store(self, valid: np.ndarray, accept: np.ndarray) -> None:
         """Keep the prediction where ``valid``, the correction where ``accept`` (one copy each)."""
         np.copyto(self.state_, self._prior, where=valid)
         np.copyto(self.state_, self._posterior, where=accept)
+
+    def _diverged(self, valid: np.ndarray, accept: np.ndarray, dt: float) -> np.ndarray:
+        """Divergence monitor (module docstring): slots whose measurements were rejected for ``reset_after_s``.
+
+        ``gated_s_`` sums Δt over consecutive rejected steps; an accepted step
+        zeroes it, a step without a usable measurement leaves it.
+        """
+        gated = valid & ~accept
+        self.gated_s_[accept] = 0.0
+        self.gated_s_[gated] += dt
+        diverged = self.gated_s_ >= self.reset_after_s - _TIME_TOLERANCE_S
+        self.gated_s_[diverged] = 0.0
+        return diverged
+
+    def _reinitialise(self, diverged: np.ndarray, law: AccelerationLaw, z_speed: np.ndarray,
+                      z_accel: np.ndarray) -> None:
+        """v = v_w, β = the law's slope for a_x (within ±MAX_SLOPE_RAD), P = prior, in the ``diverged`` slots."""
+        if not diverged.any():
+            return
+        shape = self.state_.shape[1:]
+        rows = (z_speed, law.slope_for(z_speed, z_accel, MAX_SLOPE_RAD), self.initial_speed_var, 0.0,
+                self.initial_slope_std_rad**2)
+        for row, value in zip(self.state_, rows):
+            np.copyto(row, np.broadcast_to(value, shape), where=diverged)
 
 
 class SlopeFilter(_SlopeEstimatorBase):
@@ -151,7 +219,12 @@ class SlopeFilter(_SlopeEstimatorBase):
     gate : (float, float)
         NIS bounds of the chi-square gate (paper: 0.02, 4.605).
     initial_speed_var, initial_slope_std_rad : float
-        Prior variance of v_x and prior standard deviation of β for a new truck.
+        Prior variance of v_x and prior standard deviation of β for a new truck
+        (and for a re-initialised one).
+    reset_after_s : float
+        Consecutive time of rejected measurements after which the divergence
+        monitor re-initialises the slot from the measurement (module
+        docstring; default 3 s, inf: never).
 
     Attributes
     ----------
@@ -163,9 +236,11 @@ class SlopeFilter(_SlopeEstimatorBase):
         Views of its rows: covariance entries.
     prev_speed_ : ndarray (N,)
         Previous wheel speed, for a_x.
+    gated_s_ : ndarray (N,)
+        Time since the last accepted measurement over steps that rejected one, s (the divergence monitor).
     """
 
-    outputs = ("slope_rad", "slope_var_rad2", "updated", "gated")
+    outputs = ("slope_rad", "slope_var_rad2", "updated", "gated", "reset")
     method: ClassVar[str]
 
     def _make_model(self):
@@ -191,9 +266,11 @@ class SlopeFilter(_SlopeEstimatorBase):
             prior = predict(self.state_, law, frame.dt_s, self._process_noise(frame.dt_s), out=self._prior)
             _, nis, _ = update(prior, law, z_speed, z_accel, self.measurement_noise, out=self._posterior)
             accept = valid & (nis >= lo) & (nis <= hi)
-        self._store(valid, accept)
+            self._store(valid, accept)
+            diverged = self._diverged(valid, accept, frame.dt_s)
+            self._reinitialise(diverged, law, z_speed, z_accel)
         return {"slope_rad": self.b_.copy(), "slope_var_rad2": self.P11_.copy(),
-                "updated": accept, "gated": valid & ~accept}
+                "updated": accept, "gated": valid & ~accept, "reset": diverged}
 
 
 class _DynamicMixin:
@@ -240,9 +317,10 @@ class CKFDynamic(_DynamicMixin, SlopeFilter):
 
     def __init__(self, process_noise=PAPER_PROCESS_NOISE, measurement_noise=PAPER_MEASUREMENT_NOISE,
                  gate=PAPER_GATE, compensator_weight=PAPER_COMPENSATOR_WEIGHT, initial_speed_var: float = 1.0,
-                 initial_slope_std_rad: float = 0.05, process_noise_basis: str = "step"):
+                 initial_slope_std_rad: float = 0.05, process_noise_basis: str = "step",
+                 reset_after_s: float = DEFAULT_RESET_AFTER_S):
         super().__init__(process_noise, measurement_noise, gate, initial_speed_var, initial_slope_std_rad,
-                         process_noise_basis)
+                         process_noise_basis, reset_after_s)
         self._init_compensator(compensator_weight)
 
 
@@ -329,17 +407,19 @@ class IMMCKF(_DynamicMixin, _SlopeEstimatorBase):
         Views of its rows.
     mu_ : ndarray (2, N)
         Mode probabilities.
+    gated_s_ : ndarray (N,)
+        As :class:`SlopeFilter` (a step is rejected when every model gates it).
     """
 
-    outputs = ("slope_rad", "slope_var_rad2", "p_kinematic", "p_dynamic", "updated", "gated")
+    outputs = ("slope_rad", "slope_var_rad2", "p_kinematic", "p_dynamic", "updated", "gated", "reset")
 
     def __init__(self, process_noise=PAPER_PROCESS_NOISE, measurement_noise=PAPER_MEASUREMENT_NOISE,
                  gate=PAPER_GATE, transition=PAPER_TRANSITION, initial_mode_probabilities=(0.5, 0.5),
                  compensator_weight=PAPER_COMPENSATOR_WEIGHT, initial_speed_var: float = 1.0,
                  initial_slope_std_rad: float = 0.05, process_noise_basis: str = "step",
-                 dynamic_process_noise=None):
+                 dynamic_process_noise=None, reset_after_s: float = DEFAULT_RESET_AFTER_S):
         super().__init__(process_noise, measurement_noise, gate, initial_speed_var, initial_slope_std_rad,
-                         process_noise_basis)
+                         process_noise_basis, reset_after_s)
         self._init_compensator(compensator_weight)
         owner = type(self).__name__
         if dynamic_process_noise is not None:
@@ -408,6 +488,8 @@ class IMMCKF(_DynamicMixin, _SlopeEstimatorBase):
             _, nis, loglik = update(prior, law, z_speed, z_accel, R, out=self._posterior)
             accept = valid & ((nis >= lo) & (nis <= hi)).any(axis=0)
             self._store(valid, accept)
+            diverged = self._diverged(valid, accept, dt)
+            self._reinitialise(diverged, law, z_speed, z_accel)
             # μ_kin = c̄_0 Λ_0 / (c̄_0 Λ_0 + c̄_1 Λ_1), evaluated in the log domain; where the dynamic
             # model fell back to the kinematic law, the step says nothing about the mode (Λ_1 := Λ_0)
             evidence = loglik[1] - loglik[0]
@@ -417,9 +499,10 @@ class IMMCKF(_DynamicMixin, _SlopeEstimatorBase):
             mu_kin = np.where(accept, 1.0 / (1.0 + np.exp(np.clip(log_ratio, -700.0, 700.0))), cbar[0])
         np.copyto(self.mu_[0], mu_kin, where=valid)
         np.copyto(self.mu_[1], 1.0 - mu_kin, where=valid)
+        self.mu_[:, diverged] = np.asarray(self.initial_mode_probabilities)[:, None]
         slope, slope_var = self.fused_slope()
         return {"slope_rad": slope, "slope_var_rad2": slope_var, "p_kinematic": self.mu_[0].copy(),
-                "p_dynamic": self.mu_[1].copy(), "updated": accept, "gated": valid & ~accept}
+                "p_dynamic": self.mu_[1].copy(), "updated": accept, "gated": valid & ~accept, "reset": diverged}
 
     def fused_slope(self) -> tuple[np.ndarray, np.ndarray]:
         """Gaussian-mixture mean and variance of β over the two models.

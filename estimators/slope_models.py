@@ -30,13 +30,22 @@ the filters use
   α = a_sen − g sin β.  It ignores v_y r_z, so in a turn its slope is biased
   by −v_y r_z / g.
 * :class:`DynamicModel` (paper eqs. 18-28, turning roads):
-  α = (F_t − F_c)/m̂ + v_y r_z + e − ½ρC_dA v²/m̂ − g (f cos β + sin β),
+  α = (F_t − F_c)/m̂ + v_y r_z + e − ½ρC_dA v|v|/m̂ − g (f cos β + sin β),
   with F_t = T i_g i_0 η / r_e, the mass m̂ of the chosen mass estimator, and
   the steady-state single-track model for the lateral terms (nominal l_f,
   L, cornering coefficient k; l_r = L − l_f):
   v_y = r_z (l_r − v_w² / (k g)) and cornering drag
   F_c / m = v_w r_z (l_r / L) sin δ.  It rests on torque and mass, so torque
   and parameter errors bias it on long straight grades.
+
+  **Drag as v|v|, not v².**  The speed *state* is a filter variable, not the
+  wheel speed: while its measurements are rejected it integrates α, and
+  with −k v² a state that has drifted below zero is *accelerated* away
+  (v' = v − Δt k v² has a finite-time escape for v < 0, and
+  F₀₀ = 1 + Δt ∂α/∂v = 1 + 2Δt k|v| > 1 makes P₀₀ grow geometrically).
+  That is how ``ekf_dynamic`` reached v = −9.7e10 m/s and P₀₀ = 1.6e143 on
+  a SUMO run (seed 3, 16 trucks).  Air drag opposes the motion, so the law
+  uses −k v|v| (∂α/∂v = −2k|v|), identical to −k v² for every v ≥ 0.
 
   **Where the dynamic model is undefined** -- brake applied (the brake force
   is not measured), gear shift in progress (traction interrupted, i_g is
@@ -90,7 +99,7 @@ from estimators.features import FrameFeatures
 
 @dataclass
 class AccelerationLaw:
-    """α(v, β) = drive − k v² − g (f cos β + sin β) for one step, arrays (N,).
+    """α(v, β) = drive − k v|v| − g (f cos β + sin β) for one step, arrays (N,).
 
     The kinematic model is the special case k = 0, f = 0, drive = a_sen.
     ``v`` and ``beta`` may carry leading axes of cubature points and stacked
@@ -130,19 +139,34 @@ class AccelerationLaw:
         grade *= self._amplitude
         if self._no_drag:
             return np.subtract(self.drive, grade, out=grade)
-        alpha = v * v
+        alpha = v * np.abs(v)
         alpha *= self.drag_per_mass
         np.subtract(self.drive, alpha, out=alpha)
         alpha -= grade
         return alpha
 
     def speed_partial(self, v: np.ndarray) -> np.ndarray:
-        """∂α/∂v = −2 k v."""
-        return -2.0 * self.drag_per_mass * v
+        """∂α/∂v = −2 k |v|."""
+        return -2.0 * self.drag_per_mass * np.abs(v)
 
     def partials(self, v: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(∂α/∂v, ∂α/∂β)."""
         return self.speed_partial(v), -self._amplitude * np.cos(self._angle(beta))
+
+    def slope_for(self, v: np.ndarray, accel: np.ndarray, max_slope_rad: float) -> np.ndarray:
+        """The slope that makes the law predict ``accel`` at speed ``v``, within ±``max_slope_rad``.
+
+        The inverse of α in β: with A = g√(1 + f²) and φ = atan f,
+
+        .. math::
+
+            \\beta = \\arcsin\\!\\Big(\\frac{\\mathrm{drive} - k v|v| - a}{A}\\Big) - \\varphi,
+
+        the arcsine's argument clipped to [−1, 1] and β to ±``max_slope_rad``
+        (a law that no slope reconciles with ``accel`` gives the nearest bound).
+        """
+        grade = np.clip((self.drive - self.drag_per_mass * v * np.abs(v) - accel) / self._amplitude, -1.0, 1.0)
+        return np.clip(np.arcsin(grade) - self._phase, -max_slope_rad, max_slope_rad)
 
 
 class KinematicModel:

@@ -27,6 +27,10 @@ they are avoided here:
   ``predict_x`` is overridden with the nonlinear f.
 * filterpy's ``likelihood`` underflows to ``sys.float_info.min``; the tests
   keep innovations moderate so that both agree.
+
+The divergence monitor of :mod:`estimators.slope` (re-initialise a filter
+whose measurements were rejected for ``reset_after_s``) is mirrored here
+with a fresh filterpy filter started at (v_w, α⁻¹(v_w, a_x)).
 """
 
 from __future__ import annotations
@@ -37,20 +41,29 @@ import math
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, IMMEstimator, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
+from estimators.slope import MAX_SLOPE_RAD
+
 G = 9.80665
 
 
 class _Law:
-    """Scalar α(v, β) = drive − k v² − g (f cos β + sin β), from per-truck scalars."""
+    """Scalar α(v, β) = drive − k v|v| − g (f cos β + sin β), from per-truck scalars."""
 
     def __init__(self, drive: float, k: float, f: float):
         self.drive, self.k, self.f = drive, k, f
 
     def value(self, v: float, b: float) -> float:
-        return self.drive - self.k * v * v - G * (self.f * math.cos(b) + math.sin(b))
+        return self.drive - self.k * v * abs(v) - G * (self.f * math.cos(b) + math.sin(b))
 
     def partials(self, v: float, b: float) -> tuple[float, float]:
-        return -2.0 * self.k * v, G * (self.f * math.sin(b) - math.cos(b))
+        return -2.0 * self.k * abs(v), G * (self.f * math.sin(b) - math.cos(b))
+
+    def slope_for(self, v: float, accel: float, max_slope: float) -> float:
+        """β in [−max_slope, max_slope] nearest to a root of α(v, β) = accel: f cos β + sin β = c."""
+        c = (self.drive - self.k * v * abs(v) - accel) / G
+        r = math.hypot(1.0, self.f)                      # f cos β + sin β = r sin(β + atan f)
+        beta = math.asin(max(-1.0, min(1.0, c / r))) - math.atan(self.f)
+        return max(-max_slope, min(max_slope, beta))
 
 
 def kinematic_law(inputs: dict) -> _Law:
@@ -160,6 +173,23 @@ def _usable(values) -> bool:
     return all(math.isfinite(x) for x in values)
 
 
+class _RejectionClock:
+    """Time over consecutive rejected steps; True from :meth:`tick` when it reaches ``reset_after_s``."""
+
+    def __init__(self, reset_after_s: float):
+        self.reset_after_s, self.seconds = reset_after_s, 0.0
+
+    def tick(self, updated: bool, gated: bool, dt: float) -> bool:
+        if updated:
+            self.seconds = 0.0
+        elif gated:
+            self.seconds += dt
+        if self.seconds >= self.reset_after_s - 1e-9:
+            self.seconds = 0.0
+            return True
+        return False
+
+
 def dynamic_defined(frame, i: int, inputs: dict, veh: dict, mass: float) -> bool:
     """The dynamic model holds: not braking, not shifting, a positive mass, every input it needs is finite."""
     needed = [mass, *(inputs[k] for k in ("speed", "yaw", "steer", "torque", "gear")),
@@ -189,6 +219,7 @@ class SlopeTwin:
         self.method, self.model, self.params, self.vehicle = method, model, params, vehicle
         self.filter = None
         self.prev_speed = math.nan
+        self.clock = _RejectionClock(params["reset_after_s"])
 
     def _law(self, frame, i, mass, x_prev, z):
         inputs = _truck_inputs(frame, i)
@@ -198,19 +229,19 @@ class SlopeTwin:
         return step_law(inputs, self.vehicle, mass, self.params.get("compensator_weight"), x_prev, z, frame.dt_s,
                         self.params["measurement_noise"], defined), defined or _usable([inputs["accel"]])
 
-    def _initial(self, speed: float):
+    def _initial(self, speed: float, slope: float = 0.0):
         p = self.params
         P0 = np.diag([p["initial_speed_var"], p["initial_slope_std_rad"] ** 2])
         cls = CKFTwin if self.method == "ckf" else EKFTwin
-        return cls([speed, 0.0], P0, p["process_noise"], p["measurement_noise"])
+        return cls([speed, slope], P0, p["process_noise"], p["measurement_noise"])
 
-    def step(self, frame, i: int, mass: float = math.nan) -> tuple[float, float, bool, bool]:
-        """(slope, slope variance, updated, gated) of truck i after this frame."""
+    def step(self, frame, i: int, mass: float = math.nan) -> tuple[float, float, bool, bool, bool]:
+        """(slope, slope variance, updated, gated, reset) of truck i after this frame."""
         speed = frame.wheel_speed_mps[i]
         z = (speed, (speed - self.prev_speed) / frame.dt_s)
         if frame.active[i]:
             self.prev_speed = speed
-        updated = gated = False
+        updated = gated = reset = False
         if frame.active[i] and self.filter is None and math.isfinite(speed):
             self.filter = self._initial(speed)
         elif frame.active[i] and self.filter is not None and _usable(z):
@@ -226,9 +257,12 @@ class SlopeTwin:
                 gated = not updated
                 if updated:
                     f.update_z(z) if self.method == "ekf" else UnscentedKalmanFilter.update(f, np.asarray(z))
+                reset = self.clock.tick(updated, gated, frame.dt_s)
+                if reset:
+                    self.filter = self._initial(speed, law.slope_for(*z, MAX_SLOPE_RAD))
         if self.filter is None:
-            return 0.0, self.params["initial_slope_std_rad"] ** 2, updated, gated
-        return float(np.ravel(self.filter.x)[1]), float(self.filter.P[1, 1]), updated, gated
+            return 0.0, self.params["initial_slope_std_rad"] ** 2, updated, gated, reset
+        return float(np.ravel(self.filter.x)[1]), float(self.filter.P[1, 1]), updated, gated, reset
 
 
 class IMMTwin:
@@ -238,20 +272,25 @@ class IMMTwin:
         self.params, self.vehicle = params, vehicle
         self.imm = None
         self.prev_speed = math.nan
+        self.clock = _RejectionClock(params["reset_after_s"])
 
-    def step(self, frame, i: int, mass: float) -> tuple[float, float, float, bool, bool]:
-        """(slope, slope variance, p_kinematic, updated, gated) of truck i after this frame."""
+    def _initial(self, speed: float, slopes=(0.0, 0.0)) -> IMMEstimator:
+        p = self.params
+        P0 = np.diag([p["initial_speed_var"], p["initial_slope_std_rad"] ** 2])
+        filters = [CKFTwin([speed, b], P0, p["process_noise"], p["measurement_noise"]) for b in slopes]
+        return IMMEstimator(filters, np.array(p["initial_mode_probabilities"]), np.array(p["transition"]))
+
+    def step(self, frame, i: int, mass: float) -> tuple[float, float, float, bool, bool, bool]:
+        """(slope, slope variance, p_kinematic, updated, gated, reset) of truck i after this frame."""
         p = self.params
         speed = frame.wheel_speed_mps[i]
         z = (speed, (speed - self.prev_speed) / frame.dt_s)
         if frame.active[i]:
             self.prev_speed = speed
-        updated = gated = False
+        updated = gated = reset = False
         inputs = _truck_inputs(frame, i)
         if frame.active[i] and self.imm is None and math.isfinite(speed):
-            P0 = np.diag([p["initial_speed_var"], p["initial_slope_std_rad"] ** 2])
-            filters = [CKFTwin([speed, 0.0], P0, p["process_noise"], p["measurement_noise"]) for _ in range(2)]
-            self.imm = IMMEstimator(filters, np.array(p["initial_mode_probabilities"]), np.array(p["transition"]))
+            self.imm = self._initial(speed)
         elif frame.active[i] and self.imm is not None and _usable(z) and _usable([inputs["accel"]]):
             imm = self.imm
             # mixed initial conditions, as IMMEstimator.predict computes them, for the compensator
@@ -273,6 +312,9 @@ class IMMTwin:
                 imm.mu = cbar
                 imm._compute_mixing_probabilities()
                 imm._compute_state_estimate()
+            reset = self.clock.tick(updated, gated, frame.dt_s)
+            if reset:
+                self.imm = self._initial(speed, [law.slope_for(*z, MAX_SLOPE_RAD) for law in laws])
         if self.imm is None:
-            return 0.0, p["initial_slope_std_rad"] ** 2, p["initial_mode_probabilities"][0], updated, gated
-        return float(self.imm.x[1]), float(self.imm.P[1, 1]), float(self.imm.mu[0]), updated, gated
+            return 0.0, p["initial_slope_std_rad"] ** 2, p["initial_mode_probabilities"][0], updated, gated, reset
+        return float(self.imm.x[1]), float(self.imm.P[1, 1]), float(self.imm.mu[0]), updated, gated, reset

@@ -11,6 +11,8 @@ from estimators.tuned import TUNED_IMM, TUNED_SLOPE
 
 #: The tuned IMM with a different Q for the dynamic model, so that per-model Q is exercised too.
 _IMM_TUNED_TWO_Q = {**TUNED_IMM, "dynamic_process_noise": (3e-2, 1e-4)}
+#: A divergence monitor quick enough that the wheel-speed burst of the tests makes it re-initialise filters.
+_QUICK_RESET = {"reset_after_s": 0.3}
 
 
 def _vehicle_rows(veh):
@@ -29,7 +31,8 @@ def _with_dropouts(log):
     return log
 
 
-@pytest.mark.parametrize("params", [{}, TUNED_SLOPE], ids=["paper", "tuned"])
+@pytest.mark.parametrize("params", [{}, TUNED_SLOPE, {**TUNED_SLOPE, **_QUICK_RESET}],
+                         ids=["paper", "tuned", "tuned_quick_reset"])
 @pytest.mark.parametrize("kind", ["ckf_kinematic", "ckf_dynamic", "ekf_kinematic", "ekf_dynamic"])
 def test_single_filters_equal_filterpy_twins(small_log, kind, params):
     log = _with_dropouts(small_log)
@@ -38,36 +41,42 @@ def test_single_filters_equal_filterpy_twins(small_log, kind, params):
     method, model = kind.split("_")
     twins = [SlopeTwin(method, model, est.get_params(), row) for row in _vehicle_rows(log.vehicle)]
     mass = log.vehicle.mass_true_kg * 1.03
-    n_updates = n_gated = 0
+    n_updates = n_gated = n_resets = 0
     for k in range(600):
         frame = log.frame(k)
         out = est.step(frame, mass)
         for i, twin in enumerate(twins):
-            slope, var, updated, gated = twin.step(frame, i, mass[i])
+            slope, var, updated, gated, reset = twin.step(frame, i, mass[i])
             assert out["slope_rad"][i] == pytest.approx(slope, abs=1e-10, rel=1e-9), (k, i)
             assert out["slope_var_rad2"][i] == pytest.approx(var, rel=1e-8), (k, i)
-            assert (out["updated"][i], out["gated"][i]) == (updated, gated), (k, i)
+            assert (out["updated"][i], out["gated"][i], out["reset"][i]) == (updated, gated, reset), (k, i)
         n_updates += out["updated"].sum()
         n_gated += out["gated"].sum()
+        n_resets += out["reset"].sum()
     assert n_updates > 1500 and n_gated > 5  # both branches exercised
+    assert (n_resets > 0) == (params.get("reset_after_s") is not None)  # the monitor fires only when quick
 
 
-@pytest.mark.parametrize("params", [{}, _IMM_TUNED_TWO_Q], ids=["paper", "tuned"])
+@pytest.mark.parametrize("params", [{}, _IMM_TUNED_TWO_Q, {**_IMM_TUNED_TWO_Q, **_QUICK_RESET}],
+                         ids=["paper", "tuned", "tuned_quick_reset"])
 def test_imm_equals_filterpy_imm_twin(small_log, params):
     log = _with_dropouts(small_log)
     log.signals["wheel_speed_mps"][300:320] += 0.3
     est = create("imm_ckf", **params).bind(log.vehicle)
     twins = [IMMTwin(est.get_params(), row) for row in _vehicle_rows(log.vehicle)]
     mass = log.vehicle.mass_true_kg * 0.97
+    n_resets = 0
     for k in range(600):
         frame = log.frame(k)
         out = est.step(frame, mass)
         for i, twin in enumerate(twins):
-            slope, var, p_kin, updated, gated = twin.step(frame, i, mass[i])
+            slope, var, p_kin, updated, gated, reset = twin.step(frame, i, mass[i])
             assert out["slope_rad"][i] == pytest.approx(slope, abs=1e-10, rel=1e-9), (k, i)
             assert out["slope_var_rad2"][i] == pytest.approx(var, rel=1e-8), (k, i)
             assert out["p_kinematic"][i] == pytest.approx(p_kin, abs=1e-9), (k, i)
-            assert (out["updated"][i], out["gated"][i]) == (updated, gated), (k, i)
+            assert (out["updated"][i], out["gated"][i], out["reset"][i]) == (updated, gated, reset), (k, i)
+        n_resets += out["reset"].sum()
+    assert (n_resets > 0) == (params.get("reset_after_s") is not None)
 
 
 @pytest.mark.parametrize("kind,huber,params", [
