@@ -31,8 +31,8 @@ once P₀₀ has exploded, NIS → 0 and the lower bound M1 rejects them (seen o
 a SUMO run: seed 3, 16 trucks, 600 s; ``ekf_dynamic_tuned`` rejected
 5463 steps in a row, ``imm_ckf`` 681).  So a slot whose present, usable
 measurements have all been rejected for ``reset_after_s`` (default 3 s,
-twice the longest healthy run of rejections measured with the paper's
-gate) is re-initialised from the current measurement,
+twice the longest run of rejections of a healthy filter) is
+re-initialised from the current measurement,
 
 .. math::
 
@@ -45,9 +45,14 @@ the measured a_x; β_max = :data:`MAX_SLOPE_RAD`), and the step is reported
 with ``reset`` (it is also ``gated``: its measurement failed the gate).  The
 IMM re-initialises both models, each from its own law, and μ to its initial
 value.  Steps without a usable measurement neither extend nor end a run of
-rejections.  The gate itself keeps the paper's semantics; in healthy
-operation the monitor never fires (longest run of rejections on that SUMO
-run: 14 steps with the paper's gate, 6 with the tuned one).
+rejections.  The gate itself keeps the paper's semantics, and in healthy
+operation the monitor never fires: the longest run of rejections on the
+default 48-truck run is 15 steps with the paper's gate (which rejects half
+of all steps -- on the seed-3 run 47 % by its upper bound, because
+R₁₁ = 1e-3 declares a_x ten times better than it is, see below, and 3 % by
+its lower one) and 10 with the tuned one; the monitor fired once there,
+on ``ckf_dynamic_tuned`` and ``ekf_dynamic_tuned``, for one truck and the
+same kind of mass transient.
 
 How the paper's noise levels read at 10 Hz.  The paper gives Q and R per
 step of an unstated sample time, for noise-free TruckSim signals.  Read per
