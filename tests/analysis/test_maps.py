@@ -18,6 +18,8 @@ import xml.etree.ElementTree as ET
 import matplotlib.image
 import numpy as np
 import pandas as pd
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
 import pytest
 
 from analysis.edgedata import attribute_name
@@ -271,21 +273,13 @@ def test_a_run_read_one_truck_at_a_time_maps_to_the_same_tables(tiny_run, tiny_m
 
 def _without_truck(run_dir, out_dir, truck: str):
     """A copy of a run directory whose steps and truck table lack one truck (its route then has no trucks)."""
-    import pyarrow.parquet as pq
-
     shutil.copytree(run_dir, out_dir, ignore=shutil.ignore_patterns("maps", "checkpoint"))
     for path in sorted((out_dir / "steps").glob("part-*.parquet")):
         table = pq.read_table(path)
-        pq.write_table(table.filter(pc_not_equal(table["truck_id"], truck)), path)
+        pq.write_table(table.filter(pc.not_equal(table["truck_id"].cast("string"), truck)), path)
     trucks = pd.read_parquet(out_dir / "trucks.parquet")
     trucks[trucks["truck_id"] != truck].to_parquet(out_dir / "trucks.parquet", index=False)
     return out_dir
-
-
-def pc_not_equal(column, value):
-    import pyarrow.compute as pc
-
-    return pc.not_equal(column.cast("string"), value)
 
 
 def test_a_route_without_trucks_gets_empty_profiles_and_untravelled_edges(tiny_run, tmp_path):
