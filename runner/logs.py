@@ -25,11 +25,8 @@ import numpy as np
 import pandas as pd
 
 from estimators.bank import EstimatorBank, VariantSpec
+from estimators.base import FLAG_OUTPUTS
 from estimators.frame import FLAGS, SIGNALS, Frame, VehicleParams
-
-#: Outputs recorded as bool (the others are float64).
-BOOL_OUTPUTS = ("updated", "gated")
-
 
 class LogError(ValueError):
     """A log, a vehicle file or a run to replay is invalid; the message names file, column or key, and value."""
@@ -75,7 +72,7 @@ class FrameStepper:
         self.vehicle = VehicleParams.empty(capacity)
         self.bank = EstimatorBank(variants).bind(self.vehicle)
         self.columns = {
-            f"{variant}.{output}": np.dtype(bool) if output in BOOL_OUTPUTS else np.dtype(np.float64)
+            f"{variant}.{output}": np.dtype(bool) if output in FLAG_OUTPUTS else np.dtype(np.float64)
             for variant, est in self.bank.estimators_.items() for output in est.outputs
         }
         self._owner = np.full(capacity, -1, dtype=np.int64)

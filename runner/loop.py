@@ -47,6 +47,7 @@ import numpy as np
 from tqdm import tqdm
 
 from estimators.bank import EstimatorBank
+from estimators.base import FLAG_OUTPUTS
 from estimators.frame import FLAGS, SIGNALS, Frame, VehicleParams
 from runner.experiment import Experiment
 from runner.faults import FaultInjector
@@ -103,7 +104,7 @@ def recorded_columns(bank: EstimatorBank, fault_labels: list[str], sumo_energy: 
     cols.update({f"fault.{label}": b1 for label in fault_labels})
     for variant, est in bank.estimators_.items():
         for output in est.outputs:
-            cols[f"{variant}.{output}"] = b1 if output in ("updated", "gated") else f8
+            cols[f"{variant}.{output}"] = b1 if output in FLAG_OUTPUTS else f8
     return cols
 
 

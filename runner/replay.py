@@ -199,9 +199,9 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
         estimates = stepper.step_rows(t, step_s, table["slot"].to_numpy(), _truck_codes(table["truck_id"], code_of),
                                       signals)
         for column, values in estimates.items():
-            if column.rpartition(".")[0] in checked and not np.array_equal(
-                    values, table[column].to_numpy(), equal_nan=True):
-                differing.add(column)
+            if column.rpartition(".")[0] in checked and (column not in table.column_names or not np.array_equal(
+                    values, table[column].to_numpy(), equal_nan=True)):
+                differing.add(column)  # an output the recording lacks (recorded by older code) differs too
         kept = [c for c in table.column_names if c.rpartition(".")[0] not in recorded_names]
         replayed = table.select(kept)
         for column, values in estimates.items():

@@ -24,6 +24,7 @@ import pytest
 from analysis.runs import read_json, read_steps, read_trucks
 from analysis.summary import summarize_run
 from estimators.bank import EstimatorBank
+from estimators.base import FLAG_OUTPUTS
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS, Frame, VehicleParams
 from estimators.registry import create
 from runner.experiment import Experiment, parse_experiment
@@ -175,7 +176,7 @@ def test_step_schema_has_every_documented_column_with_its_dtype(base):
         assert types[f"fault.{spec.label}"] == pa.bool_(), spec.label
     for variant in experiment.estimators:
         for output in create(variant.kind, **variant.params).outputs:
-            expected = pa.bool_() if output in ("updated", "gated") else pa.float64()
+            expected = pa.bool_() if output in FLAG_OUTPUTS else pa.float64()
             assert types[f"{variant.name}.{output}"] == expected, (variant.name, output)
 
 

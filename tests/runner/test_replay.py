@@ -157,6 +157,16 @@ def test_a_recording_that_differs_exits_1_naming_the_column(runs, tmp_path, caps
     assert "1 column(s) differ from the recording: imm_ckf.slope_rad" in capsys.readouterr().out
 
 
+def test_an_output_the_recording_lacks_counts_as_differing_not_as_a_crash(runs, tmp_path, capsys):
+    run_dir = tmp_path / "run"  # as recorded by code older than the estimator's newest output
+    shutil.copytree(runs["own"], run_dir)
+    for part in chunk_paths(run_dir):
+        table = pq.read_table(part)
+        pq.write_table(table.drop_columns(["imm_ckf.reset"]), part)
+    assert main(["replay", str(run_dir), "--out", str(tmp_path / "r")]) == 1
+    assert "1 column(s) differ from the recording: imm_ckf.reset" in capsys.readouterr().out
+
+
 def test_decimated_run_and_bad_out_dir_and_bad_estimators_file_are_refused(runs, tmp_path, capsys):
     run_dir = tmp_path / "run"
     shutil.copytree(runs["own"], run_dir)
