@@ -115,7 +115,7 @@ def plot_comparison(values: pd.DataFrame, rows: pd.DataFrame, metric: str, unit:
         right.xaxis.set_major_formatter(FormatStrFormatter("%g"))
     right.set_xlabel(f"variant − {reference} per truck [{unit}]"
                      + (f"\nsymmetric log scale, linear within ±{threshold:.2g}" if threshold is not None else ""))
-    right.set_title(f"paired: blue = variant better on that truck, red = worse; ◆ mean, {confidence:.0%} CI",
+    right.set_title(f"paired: blue = variant better on that truck, vermilion = worse; ◆ mean, {confidence:.0%} CI",
                     fontsize=9)
     right.grid(axis="x", alpha=0.3)
     fig.tight_layout()
