@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     maps.add_argument("--estimator", "--estimators", dest="estimators", nargs="+", metavar="NAME",
                       help="estimator variants (default: all of the run); each one named also gets its own network PNG")
     maps.add_argument("--metric", default="rmse",
-                      help="what colours the network: rmse (default), bias, p95, n_samples or n_trucks")
+                      help="what colours the network: rmse (default), bias, median_truck_p95, n_samples or n_trucks")
     maps.add_argument("--route", nargs="+", help="routes to map (default: all of the scenario)")
     maps.add_argument("--quantity", default="slope", help="slope (default) or mass: what the PNGs show")
     maps.add_argument("--segment-m", type=float, help="segment length of segments.csv and the elevation profiles, "

@@ -105,11 +105,11 @@ def truck_trace(run_dir: str | Path, truck_id: str, columns: list[str]) -> pd.Da
     missing = [c for c in dict.fromkeys(wanted) if c not in recorded]
     if missing:
         raise ValueError(f"{run_dir}: step column(s) {', '.join(missing)} not recorded")
-    steps = read_steps(Path(run_dir), list(dict.fromkeys(wanted)))
-    trace = steps[steps["truck_id"].astype(str) == truck_id].sort_values("t_s").reset_index(drop=True)
+    trace = read_steps(Path(run_dir), list(dict.fromkeys(wanted)), trucks=[truck_id])
+    trace = trace.sort_values("t_s").reset_index(drop=True)
     if trace.empty:
         raise ValueError(f"{run_dir}: no steps of truck {truck_id!r} (trucks: "
-                         f"{', '.join(sorted(steps['truck_id'].astype(str).unique()))})")
+                         f"{', '.join(sorted(read_trucks(run_dir)['truck_id'].astype(str)))})")
     return trace.assign(**{ELAPSED: trace["t_s"] - trace["t_s"].iloc[0]})
 
 

@@ -59,8 +59,7 @@ def truck_log(run_dir: str | Path, truck_id: str) -> pd.DataFrame:
     trucks = read_trucks(run_dir)["truck_id"].astype(str).tolist()
     if truck_id not in trucks:
         raise LogError(f"{run_dir}: no truck {truck_id!r} (the run has: {', '.join(trucks)})")
-    steps = read_steps(run_dir, ["truck_id", *LOG_FROM_STEPS.values()])
-    steps = steps[steps["truck_id"].astype(str) == truck_id]
+    steps = read_steps(run_dir, ["truck_id", *LOG_FROM_STEPS.values()], trucks=[truck_id])
     log = pd.DataFrame({column: steps[recorded].to_numpy() for column, recorded in LOG_FROM_STEPS.items()})
     log["slope_ref_deg"] = np.degrees(log["slope_ref_deg"])
     log[["brake", "shifting"]] = log[["brake", "shifting"]].astype(int)
