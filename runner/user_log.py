@@ -52,7 +52,8 @@ How the log becomes frames (:class:`estimators.frame.Frame`, one per row):
   Δh = h(s + W/2) − h(s − W/2), h interpolated in s, the window clipped at
   the ends of the log; NaN where less than W/2 of road is inside it.
 * **Unit checks.** On the 1st and 99th percentiles (isolated spikes and
-  injected faults pass): speed above 70 m/s (250 km/h) looks like km/h,
+  injected faults pass): speed above 40 m/s (144 km/h, faster than any truck
+  drives) looks like km/h (a km/h log that stays below 40 km/h passes),
   |acceleration| above 15 m/s², |yaw rate| above 2 rad/s looks like deg/s,
   |steer angle| above 1 rad looks like degrees or a steering-wheel angle,
   engine torque below twice the vehicle's ``engine_brake_torque_nm`` looks
@@ -88,7 +89,8 @@ NUMERIC_COLUMNS = ("time_s", "speed_mps", "accel_mps2", "engine_torque_nm", "gea
 FLAG_COLUMNS = ("brake", "shifting")
 #: Unit checks: column -> (lowest 1st percentile, highest 99th percentile, what is wrong); torque is separate.
 RANGE_CHECKS = {
-    "speed_mps": (-1.0, 70.0, "speeds above 70 m/s (250 km/h) look like km/h; give m/s"),
+    "speed_mps": (-1.0, 40.0, "speeds above 40 m/s (144 km/h, faster than any truck drives) look like km/h; "
+                              "give m/s"),
     "accel_mps2": (-15.0, 15.0, "|acceleration| above 15 m/s² is not a vehicle's; give m/s²"),
     "yaw_rate_radps": (-2.0, 2.0, "|yaw rate| above 2 rad/s looks like deg/s; give rad/s"),
     "steer_angle_rad": (-1.0, 1.0, "|angle| above 1 rad looks like degrees or a steering-wheel angle; "

@@ -88,12 +88,12 @@ def test_traction_force_instead_of_torque_gives_the_same_estimates(run_dir, expo
 
 
 def _synthetic(times: np.ndarray, vehicle: dict) -> pd.DataFrame:
-    """A truck accelerating at 0.5 m/s² up a constant 3 % slope (angle) with perfect sensors, traction at the wheels."""
-    speed = 10.0 + 0.5 * times
+    """A truck accelerating at 0.5 m/s² from 4 m/s up a constant 3 % slope (angle), perfect sensors, traction at the wheels."""
+    speed = 4.0 + 0.5 * times
     accel = 0.5 + GRAVITY * np.sin(GRADE_RAD)  # accelerometer: v̇ + g·sin β
     drag = 0.5 * vehicle["air_density_kgpm3"] * vehicle["drag_area_m2"] * speed**2
     force = MASS_KG * (accel + vehicle["rolling_resistance"] * GRAVITY) + drag  # y = F − drag = m·(a_sen + f·g)
-    s = 10.0 * times + 0.25 * times**2
+    s = 4.0 * times + 0.25 * times**2
     return pd.DataFrame({"time_s": times, "speed_mps": speed, "accel_mps2": accel, "traction_force_n": force,
                          "mass_ref_kg": MASS_KG, "altitude_m": 300.0 + s * np.sin(GRADE_RAD)})
 
@@ -181,7 +181,7 @@ def test_initial_mass_from_the_vehicle_file_is_the_starting_guess(vehicle_toml, 
     (lambda log: log.drop(columns=["engine_torque_nm", "gear_ratio"]), r"found neither"),
     (lambda log: log.assign(traction_force_n=1.0), r"not both"),
     (lambda log: log.drop(columns=["gear_ratio"]), r"engine_torque_nm needs the column gear_ratio"),
-    (lambda log: log.assign(speed_mps=log["speed_mps"] * 3.6 + 60), r"'speed_mps'.*look like km/h"),
+    (lambda log: log.assign(speed_mps=log["speed_mps"] * 3.6), r"'speed_mps'.*look like km/h"),
     (lambda log: log.assign(accel_mps2=log["accel_mps2"] * 9.81 * 10), r"'accel_mps2'.*above 15 m/s²"),
     (lambda log: log.assign(yaw_rate_radps=np.r_[np.full(len(log) // 2, 5.0), np.full(len(log) - len(log) // 2, -5.0)]),
      r"'yaw_rate_radps'.*looks like deg/s"),
