@@ -9,6 +9,10 @@ path into the document, each value the list of values that key takes::
     "sensors.wheel_speed_noise_mps" = [0.02, 0.05]
     "estimators.imm_fast.params.gate" = [[0.0, 13.82], [0.0, 9.21]]
 
+A key may also be written unquoted (``fleet.n_trucks = [10, 20]``) or as a
+sub-table (``[grid.fleet]``): TOML makes nested tables of those, which
+:func:`grid_axes` reads back as the dotted key ``"fleet.n_trucks"``.
+
 A path walks tables by key; in an array of tables (``[[estimators]]``,
 ``[[faults]]``) it picks the element by its ``name``.  The grid expands to
 the product of the axes, ``seed`` first and then in the file's order
@@ -68,7 +72,7 @@ def grid_axes(doc: dict, source: str, seeds: list[int] | None = None) -> dict[st
     if not isinstance(table, dict):
         raise ExperimentError(f"{source}: [{GRID_TABLE}] must be a table of dotted key = [values], got {table!r}")
     axes = {}
-    for key, values in table.items():
+    for key, values in _dotted(table).items():
         head = key.split(".")[0]
         if head not in TOP_KEYS:
             raise ExperimentError(
@@ -85,6 +89,17 @@ def grid_axes(doc: dict, source: str, seeds: list[int] | None = None) -> dict[st
     if seeds is not None:
         axes["seed"] = list(seeds)
     return {"seed": axes.pop("seed"), **axes} if "seed" in axes else axes
+
+
+def _dotted(table: dict, prefix: str = "") -> dict:
+    """``table`` with nested tables flattened into dotted keys (an axis value is an array, never a table)."""
+    flat = {}
+    for key, value in table.items():
+        if isinstance(value, dict):
+            flat.update(_dotted(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
 
 
 def with_value(doc: dict, key: str, value: Any, source: str) -> dict:
@@ -173,6 +188,8 @@ def _parse_point(doc: dict, point: dict, source: str, base: Path) -> Experiment:
     try:
         experiment = parse_experiment(doc, source, base)
     except ExperimentError as err:
+        if not point:  # no grid: the error is the document's own
+            raise
         where = ", ".join(f"{k!r} = {v!r}" for k, v in point.items())
         reason = str(err).removeprefix(f"{source}: ")
         raise ExperimentError(f"{source}: [{GRID_TABLE}] {where}: {reason}") from None

@@ -148,3 +148,26 @@ def test_a_grid_file_loads_with_load_grid_and_not_as_one_experiment(tmp_path):
     assert all(p.source == str(path) for p in points)
     with pytest.raises(ExperimentError, match=r"grid\.toml: has a \[grid\]"):
         load_experiment(path)
+
+
+def test_unquoted_dotted_keys_and_grid_sub_tables_are_the_same_axes_as_quoted_keys(tmp_path):
+    quoted = tmp_path / "quoted.toml"
+    quoted.write_text('name = "g"\n[grid]\n"fleet.n_trucks" = [2, 4]\n"sensors.wheel_speed_noise_mps" = [0.02, 0.05]\n')
+    unquoted = tmp_path / "unquoted.toml"
+    unquoted.write_text('name = "g"\n[grid]\nfleet.n_trucks = [2, 4]\nsensors.wheel_speed_noise_mps = [0.02, 0.05]\n')
+    sub_tables = tmp_path / "sub_tables.toml"
+    sub_tables.write_text('name = "g"\n[grid.fleet]\nn_trucks = [2, 4]\n[grid.sensors]\nwheel_speed_noise_mps = [0.02, 0.05]\n')
+    expected = [(p.grid_point, p.config_hash) for p in load_grid(quoted)]
+    assert len(expected) == 4
+    assert [(p.grid_point, p.config_hash) for p in load_grid(unquoted)] == expected
+    assert [(p.grid_point, p.config_hash) for p in load_grid(sub_tables)] == expected
+    unquoted.write_text('name = "g"\n[grid]\nfleet.n_trucks = [1, "a"]\n')
+    with pytest.raises(ExperimentError, match=r"\[grid\] 'fleet.n_trucks' = 'a': \[fleet\]: n_trucks = 'a'"):
+        load_grid(unquoted)
+
+
+def test_an_invalid_experiment_without_grid_is_not_blamed_on_the_grid(tmp_path):
+    path = tmp_path / "plain.toml"
+    path.write_text('name = "g"\n[fleet]\nn_trucks = -3\n')
+    with pytest.raises(ExperimentError, match=r"^[^\[]*plain\.toml: \[fleet\]: n_trucks = -3 must be a positive"):
+        load_grid(path)
