@@ -27,6 +27,9 @@ Sensor columns are **copied**, not linked: the replay directory stands on its
 own (the default run's steps take about 200 MB) and stays valid when the
 source run is deleted or re-run.  ``<key>`` is a content hash of the replayed
 variants; the default output directory is ``RUN_DIR/replay-<key>``.
+``run.json`` and ``summary.parquet`` are written last, and an earlier
+replay's are removed first, so a replay stopped half-way leaves no results
+that analysis (or a resuming batch) could take for finished ones.
 
 A replayed variant whose settings (kind, params, mass source) equal those of
 a recorded variant of the same name, and whose mass source is itself such a
@@ -183,6 +186,8 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
     source = {"run_dir": str(run_dir), "run_id": meta["run_id"], "variants_key": key}
 
     out_dir.mkdir(parents=True, exist_ok=True)
+    for finished in ("summary.parquet", "run.json"):  # an earlier replay's results: not this one's until it ends
+        (out_dir / finished).unlink(missing_ok=True)
     write_json(out_dir / "experiment.json", {**meta, "run_id": run_id, "replay": source,
                                              "estimators": [dataclasses.asdict(v) for v in variants]})
     _copy_file(run_dir / "trucks.parquet", out_dir / "trucks.parquet")

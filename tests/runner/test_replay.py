@@ -9,6 +9,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+from analysis.compare import read_summary
 from analysis.runs import chunk_paths, read_json, read_steps
 from estimators.bank import VariantSpec
 from runner.cli import EXIT_BAD_INPUT, main
@@ -184,3 +185,20 @@ def test_decimated_run_and_bad_out_dir_and_bad_estimators_file_are_refused(runs,
     bad.write_text('name = "no_estimators"\n')
     with pytest.raises(ExperimentError, match=r"bad\.toml: no \[\[estimators\]\] tables"):
         read_estimators(bad)
+
+
+def test_a_replay_stopped_half_way_leaves_no_earlier_replays_results(runs, tmp_path, monkeypatch):
+    out = tmp_path / "replay"
+    replay_run(runs["own"], None, out)
+    assert (out / "summary.parquet").is_file() and read_json(out, "run.json")["status"] == "complete"
+
+    def stop(*args, **kwargs):
+        raise KeyboardInterrupt  # the replay is stopped in its first chunk
+
+    monkeypatch.setattr("runner.replay.FrameStepper.step_rows", stop)
+    with pytest.raises(KeyboardInterrupt):
+        replay_run(runs["own"], read_estimators(runs["new_toml"]), out)
+    assert not (out / "summary.parquet").exists() and not (out / "run.json").exists()
+    assert read_json(out, "manifest.json")["status"] == "running"
+    with pytest.raises(FileNotFoundError, match="summary.parquet"):
+        read_summary(out)  # what compare and report read
