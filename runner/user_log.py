@@ -408,7 +408,8 @@ def estimate_vehicle_log(log_path: str | Path, vehicle_path: str | Path, variant
     variants : list of VariantSpec or None
         Estimators to run; None: :func:`estimators.bank.default_variants`.
     out_dir : Path
-        Gets ``estimates.parquet`` and, with references, ``scores.csv`` (atomic writes).
+        Gets ``estimates.parquet`` and, with references, ``scores.csv`` (atomic writes;
+        without references an older ``scores.csv`` there is removed).
     warmup_s : float
         Seconds after the first sample left out of the scores.
     max_gap_s : float, optional
@@ -427,4 +428,6 @@ def estimate_vehicle_log(log_path: str | Path, vehicle_path: str | Path, variant
     write_parquet(out_dir / "estimates.parquet", pa.Table.from_pandas(estimates, preserve_index=False))
     if scores is not None:
         write_csv_atomic(scores, out_dir / "scores.csv")
+    else:  # an earlier log's scores would pass for this one's
+        (out_dir / "scores.csv").unlink(missing_ok=True)
     return EstimateResult(log, estimates, scores, out_dir)

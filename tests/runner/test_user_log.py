@@ -246,3 +246,14 @@ def test_cli_errors_exit_2_with_the_message(exported, tmp_path, capsys):
 def test_truck_log_names_the_run_trucks_on_a_typo(run_dir):
     with pytest.raises(LogError, match=r"no truck 'truck_9' \(the run has: truck_000, truck_001\)"):
         truck_log(run_dir, "truck_9")
+
+
+def test_a_log_without_references_leaves_no_earlier_logs_scores_in_the_out_dir(exported, tmp_path):
+    log_path, vehicle_path = exported
+    log = pd.read_csv(log_path)
+    scored = _estimate(log, vehicle_path, tmp_path, VARIANTS, warmup_s=0.0)
+    assert scored.scores is not None and (tmp_path / "out" / "scores.csv").is_file()
+    unscored = _estimate(log.drop(columns=["mass_ref_kg", "slope_ref_deg", "altitude_m"]), vehicle_path, tmp_path,
+                         VARIANTS, warmup_s=0.0)
+    assert unscored.scores is None and not (tmp_path / "out" / "scores.csv").exists()
+    assert "scores.csv" not in unscored.report()
