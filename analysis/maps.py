@@ -289,11 +289,14 @@ def run_map(
         Not a run directory (names the missing file).
     ValueError
         Unknown route, estimator, quantity or metric (the message lists what
-        there is), no selected estimator of ``quantity``, or a run without
-        recorded or scored samples.
+        there is), no selected estimator of ``quantity``, a ``segment_m`` or
+        ``bin_m`` that is not > 0, or a run without recorded or scored samples.
     """
     run_dir = Path(run_dir)
     check_metric(metric)
+    for name, length in (("segment_m (--segment-m)", segment_m), ("bin_m (--bin-m)", bin_m)):
+        if length is not None and not length > 0:
+            raise ValueError(f"{name} = {length!r} must be a length > 0, m")
     if not chunk_paths(run_dir):
         raise ValueError(f"{run_dir / 'manifest.json'}: no recorded step chunks (status "
                          f"{read_json(run_dir, 'manifest.json').get('status')!r}); nothing to map")

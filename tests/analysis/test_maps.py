@@ -236,6 +236,10 @@ def test_bad_input_names_what_is_available(tiny_run, tmp_path):
         run_map(tiny_run, estimators=["imm_ckf"], out_dir=tmp_path, quantity="mass")
     with pytest.raises(ValueError, match="quantity = 'speed'"):
         run_map(tiny_run, out_dir=tmp_path, quantity="speed")
+    with pytest.raises(ValueError, match=r"^bin_m \(--bin-m\) = 0.0 must be a length > 0"):
+        run_map(tiny_run, out_dir=tmp_path, bin_m=0.0)
+    with pytest.raises(ValueError, match=r"^segment_m \(--segment-m\) = nan must be a length > 0"):
+        run_map(tiny_run, out_dir=tmp_path, segment_m=float("nan"))
     with pytest.raises(FileNotFoundError, match="nowhere/manifest.json: not found"):
         run_map(tmp_path / "nowhere")
     empty = tmp_path / "empty_run"
