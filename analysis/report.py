@@ -67,16 +67,20 @@ def run_facts(run_dir: Path) -> pd.DataFrame:
     return pd.DataFrame({"item": list(facts), "value": list(facts.values())})
 
 
-def fleet_cells(table: pd.DataFrame) -> pd.DataFrame:
-    """The fleet table (:func:`analysis.summary.fleet_table`) as text: each mean over trucks with its CI."""
+def fleet_cells(table: pd.DataFrame, tolerance: float = 0.05) -> pd.DataFrame:
+    """The fleet table (:func:`analysis.summary.fleet_table`) as text: each mean over trucks with its CI.
+
+    ``converged_5pct`` is shown as ``converged_<tolerance>`` (the run's ``converged_tolerance``), as
+    :func:`analysis.summary.format_fleet_table` does.
+    """
     cells = pd.DataFrame({"estimator": table.index, "kind": table["kind"].to_numpy(),
                           "trucks": table["trucks"].astype(str).to_numpy(),
                           "mass_rmse_kg": table["mass_rmse_kg"].map(format_number).to_numpy()})
     for column in FLEET_TABLE_MEANS:
         mean, low, high = (table[column + tail].to_numpy(dtype=float) for tail in ("", "_ci_low", "_ci_high"))
         cells[column] = [format_interval(m, a, b) for m, a, b in zip(mean, low, high)]
-    for column in ("converged_5pct", "gated_share"):
-        cells[column] = table[column].map(format_number).to_numpy()
+    cells[f"converged_{tolerance:.0%}"] = table["converged_5pct"].map(format_number).to_numpy()
+    cells["gated_share"] = table["gated_share"].map(format_number).to_numpy()
     return cells
 
 
@@ -166,13 +170,16 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
                       "are no errors to report.")
         return [*_write(doc, out), *written]
 
+    scoring = read_json(run_dir, "experiment.json")["scoring"]
+    tolerance = scoring["converged_tolerance"]
     doc.heading("Fleet table")
     doc.paragraph("Per estimator: `mass_rmse_kg` pooled over all scored samples; the other columns are means over "
                   "trucks with a 95 % bootstrap CI over trucks (`t_conv_5pct_s`: time until the mass error "
-                  "settled within ±5 %, over the trucks where it did); `converged_5pct` = share of trucks whose mass error stayed within 5 % over their last "
-                  "window; `gated_share` = share of the recorded steps on which the variant rejected a present "
+                  f"settled within ±5 %, over the trucks where it did); `converged_{tolerance:.0%}` = share of trucks "
+                  f"whose mass error stayed within {100 * tolerance:g} % over their last {scoring['converged_window_s']:g} s; "
+                  "`gated_share` = share of the recorded steps on which the variant rejected a present "
                   "measurement (supervision or χ² gate).")
-    cells = fleet_cells(fleet_table(summary, seed=seed))
+    cells = fleet_cells(fleet_table(summary, seed=seed), tolerance)
     doc.table(cells, align="ll" + "r" * (cells.shape[1] - 2))
 
     comparison = compare_variants(summary, seed=seed)

@@ -3,6 +3,7 @@ a directory without results and a run without scored samples; the pieces it is a
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 from pathlib import Path
@@ -152,3 +153,20 @@ def test_a_summary_from_before_the_newer_metrics_is_named_with_what_it_lacks(tin
     pd.read_parquet(tiny_run / "summary.parquet").drop(columns=["gated_share"]).to_parquet(copy / "summary.parquet")
     with pytest.raises(ValueError, match=r"old/summary.parquet: no column\(s\) gated_share \(written by an older"):
         write_report(copy)
+
+
+def test_the_convergence_column_and_its_text_follow_the_runs_tolerance_and_window(report_dir, tiny_run, tmp_path):
+    scoring = json.loads((tiny_run / "experiment.json").read_text())["scoring"]
+    default = (report_dir[0] / "report.md").read_text()
+    tolerance_pct, window_s = 100 * scoring["converged_tolerance"], scoring["converged_window_s"]
+    assert f"`converged_{tolerance_pct:g}%` = share of trucks whose mass error stayed within {tolerance_pct:g} % over " \
+           f"their last {window_s:g} s" in default
+    copy = tmp_path / "run"
+    shutil.copytree(tiny_run, copy, ignore=shutil.ignore_patterns("checkpoint", "maps"))
+    meta = json.loads((copy / "experiment.json").read_text())
+    meta["scoring"].update(converged_tolerance=0.02, converged_window_s=25.0)
+    (copy / "experiment.json").write_text(json.dumps(meta))
+    markdown = (write_report(copy, tmp_path / "out", maps=False)[0]).read_text()
+    header = next(line for line in markdown.splitlines() if line.startswith("| estimator | kind | trucks |"))
+    assert "converged_2%" in header and "5" not in header.replace("t_conv_5pct_s", "")
+    assert "`converged_2%` = share of trucks whose mass error stayed within 2 % over their last 25 s" in markdown
