@@ -407,7 +407,7 @@ def _link_or_copy(source: Path, target: Path) -> None:
 
 
 @contextmanager
-def dask_executor(address: str) -> Iterator[Executor]:
+def dask_executor(address: str, connect_timeout_s: float = 30.0) -> Iterator[Executor]:
     """A ``concurrent.futures`` executor on the Dask cluster whose scheduler is at ``address``.
 
     Each run needs a worker process of its own (libsumo: one simulation per
@@ -417,11 +417,17 @@ def dask_executor(address: str) -> Iterator[Executor]:
     Raises
     ------
     ValueError
-        The cluster has no workers, or a worker runs more than one thread.
+        No scheduler answers at ``address`` within ``connect_timeout_s``, the
+        cluster has no workers, or a worker runs more than one thread.
     """
     from dask.distributed import Client
 
-    with Client(address) as client:
+    try:
+        client = Client(address, timeout=connect_timeout_s)
+    except OSError as err:  # refused, unreachable, timed out (TimeoutError is an OSError)
+        raise ValueError(f"--scheduler {address}: no Dask scheduler answers there ({err}); start one with "
+                         f"`dask scheduler` and its workers with `dask worker ADDRESS --nthreads 1`") from None
+    with client:
         threads = client.nthreads()
         if not threads:
             raise ValueError(f"--scheduler {address}: the cluster has no workers; start some with "

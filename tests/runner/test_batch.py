@@ -8,6 +8,7 @@ import multiprocessing
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -198,6 +199,15 @@ def test_a_dask_cluster_with_threaded_workers_is_refused():
         with pytest.raises(ValueError, match="several threads.*--nthreads 1"):
             with dask_executor(cluster.scheduler_address):
                 pass
+
+
+def test_a_scheduler_address_where_none_listens_is_a_one_line_error():
+    with socket.socket() as probe:  # a port nothing listens on once the probe is closed
+        probe.bind(("127.0.0.1", 0))
+        address = f"tcp://127.0.0.1:{probe.getsockname()[1]}"
+    with pytest.raises(ValueError, match=f"--scheduler {address}: no Dask scheduler answers there"):
+        with dask_executor(address, connect_timeout_s=2.0):
+            pass
 
 
 def test_a_terminated_batch_keeps_its_complete_runs_and_resumes(pool, tmp_path):
