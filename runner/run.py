@@ -142,6 +142,8 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
         scenario = Scenario.from_dir(run_dir / "scenario")
     else:
         run_dir.mkdir(parents=True, exist_ok=True)
+        for finished in ("run.json", "summary.parquet"):  # an earlier run's results: not this one's until it ends
+            (run_dir / finished).unlink(missing_ok=True)
         write_json(run_dir / "experiment.json", _experiment_record(experiment))
         scenario = prepare_scenario(experiment, run_dir)
     fleet = read_fleet(scenario.route_file)
