@@ -66,7 +66,8 @@ def grid_axes(doc: dict, source: str, seeds: list[int] | None = None) -> dict[st
     ------
     ExperimentError
         ``[grid]`` is not a table, a key does not start with a top-level key
-        of an experiment, a value is not a non-empty array or repeats a value.
+        of an experiment, a value is not a non-empty array or repeats a value,
+        or ``seeds`` repeats a seed.
     """
     table = doc.get(GRID_TABLE, {})
     if not isinstance(table, dict):
@@ -87,6 +88,9 @@ def grid_axes(doc: dict, source: str, seeds: list[int] | None = None) -> dict[st
             raise ExperimentError(f"{source}: [{GRID_TABLE}] {key!r} lists the value {repeated!r} twice")
         axes[key] = values
     if seeds is not None:
+        repeated = next((seed for seed in seeds if list(seeds).count(seed) > 1), None)
+        if repeated is not None:
+            raise ExperimentError(f"--seeds {' '.join(map(str, seeds))}: lists the seed {repeated} twice")
         axes["seed"] = list(seeds)
     return {"seed": axes.pop("seed"), **axes} if "seed" in axes else axes
 

@@ -90,6 +90,8 @@ def test_seeds_from_the_command_line_replace_the_grids_seed_axis():
     (alone,) = expand_grid(dict(BASE), "g.toml", Path.cwd())
     assert run_name(alone) == "study-seed7" and alone.grid_point == {}
     assert alone.run_id == parse_experiment(dict(BASE), "g.toml", Path.cwd()).run_id
+    with pytest.raises(ExperimentError, match=r"^--seeds 4 5 4: lists the seed 4 twice$"):
+        expand_grid(dict(BASE), "g.toml", Path.cwd(), seeds=[4, 5, 4])
 
 
 @pytest.mark.parametrize(
