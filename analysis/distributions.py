@@ -23,7 +23,7 @@ import pandas as pd  # noqa: E402
 
 from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter  # noqa: E402
 
-from sumo_net.files import write_atomically  # noqa: E402
+from sumo_net.files import write_figure_png  # noqa: E402
 
 #: Spread of the values (max / min) from which the metric axis is logarithmic.
 LOG_AXIS_RATIO = 10.0
@@ -119,7 +119,4 @@ def plot_comparison(values: pd.DataFrame, rows: pd.DataFrame, metric: str, unit:
                     fontsize=9)
     right.grid(axis="x", alpha=0.3)
     fig.tight_layout()
-    try:
-        return write_atomically(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    finally:
-        plt.close(fig)
+    return write_figure_png(fig, path, dpi=110)

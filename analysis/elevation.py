@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from analysis.segments import quantiles_over_trucks  # noqa: E402
-from sumo_net.files import write_atomically  # noqa: E402
+from sumo_net.files import write_figure_png  # noqa: E402
 
 #: Quantiles over trucks of a segment's slope estimate: lower band, centre, upper band.
 TRUCK_QUANTILES = (0.1, 0.5, 0.9)
@@ -148,7 +148,4 @@ def plot_elevation(route: str, truth: pd.DataFrame, bands: dict[str, pd.DataFram
     for ax in (altitude, drift, slope):
         ax.grid(alpha=0.3)
     fig.legend(handles=altitude.get_lines(), loc="outside right upper", fontsize=8)
-    try:
-        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-    finally:
-        plt.close(fig)
+    return write_figure_png(fig, path)

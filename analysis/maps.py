@@ -50,7 +50,7 @@ from analysis.runs import chunk_paths, read_json  # noqa: E402
 from analysis.samples import ERROR_UNITS, error_column, iter_scored, metric_column, scored_variants  # noqa: E402
 from analysis.segments import (COUNT_METRICS, SEGMENT_M, SegmentAccuracy, quantiles_over_trucks,  # noqa: E402
                                station_m, truck_bin_means)
-from sumo_net.files import write_atomically, write_csv_atomic  # noqa: E402
+from sumo_net.files import write_csv_atomic, write_figure_png  # noqa: E402
 from sumo_net.scenario import Scenario  # noqa: E402
 
 #: ``metric`` → (kind for :func:`analysis.network_plot.colour_scale`, words for labels).
@@ -188,10 +188,7 @@ def plot_along(route: str, truth: pd.DataFrame, edge_starts_m: np.ndarray, profi
         ax.grid(alpha=0.3)
         for start in edge_starts_m[1:] / 1000.0:
             ax.axvline(start, color="grey", lw=0.4, alpha=0.5)
-    try:
-        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-    finally:
-        plt.close(fig)
+    return write_figure_png(fig, path)
 
 
 def check_metric(metric: str) -> None:

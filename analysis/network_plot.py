@@ -32,7 +32,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
 
-from sumo_net.files import write_atomically  # noqa: E402
+from sumo_net.files import write_figure_png  # noqa: E402
 
 #: A sequential error scale turns logarithmic when its largest value exceeds the smallest this many times.
 LOG_SCALE_RATIO = 10.0
@@ -216,7 +216,4 @@ def plot_network(
     bar.ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _pos: f"{value:g}"))
     bar.ax.yaxis.set_minor_formatter(FuncFormatter(_two_and_five) if isinstance(norm, LogNorm) else NullFormatter())
     fig.suptitle(title)
-    try:
-        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-    finally:
-        plt.close(fig)
+    return write_figure_png(fig, path)

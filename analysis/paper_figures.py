@@ -36,7 +36,7 @@ import pandas as pd  # noqa: E402
 from analysis.conditions import LABEL_COLUMNS, DrivingConditions  # noqa: E402
 from analysis.runs import read_json, read_steps, read_trucks, step_columns  # noqa: E402
 from analysis.samples import truck_facts  # noqa: E402
-from sumo_net.files import write_atomically  # noqa: E402
+from sumo_net.files import write_figure_png  # noqa: E402
 
 #: Time since the truck's first recorded step, s (the x axis of every figure).
 ELAPSED = "t_since_departure_s"
@@ -182,10 +182,7 @@ def _legend_outside(ax) -> None:
 
 
 def _save(fig, path: Path) -> Path:
-    try:
-        return write_atomically(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    finally:
-        plt.close(fig)
+    return write_figure_png(fig, path, dpi=110)
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from analysis.runs import read_json, read_steps, step_columns, truck_row_counts  # noqa: E402
-from sumo_net.files import write_atomically  # noqa: E402
+from sumo_net.files import write_figure_png  # noqa: E402
 
 #: Quantiles of the plotted values (after the warm-up) that set a panel's y range, and the padding.
 Y_QUANTILES, Y_PADDING = (0.01, 0.99), 0.25
@@ -117,10 +117,7 @@ def plot_truck(steps: pd.DataFrame, truck_id: str, variants: dict[str, list[str]
     axes[-1, 0].set_xlabel("SUMO time t [s]")
     axes[0, 0].set_title(title, fontsize=10)
     fig.tight_layout()
-    try:
-        return write_atomically(Path(path), lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-    finally:
-        plt.close(fig)
+    return write_figure_png(fig, path)
 
 
 def write_truck_figures(run_dir: str | Path, trucks: dict[str, str], variants: dict[str, list[str]],

@@ -33,6 +33,16 @@ def write_atomically(path: Path, write: Callable[[Path], None]) -> Path:
     return path
 
 
+def write_figure_png(fig, path: Path, dpi: int = 100) -> Path:
+    """Save a matplotlib figure to ``path`` as PNG atomically, then close it (also when saving fails)."""
+    import matplotlib.pyplot as plt
+
+    try:
+        return write_atomically(Path(path), lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
+    finally:
+        plt.close(fig)
+
+
 def write_text_atomic(path: Path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return write_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))

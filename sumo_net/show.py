@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from sumo_net.files import write_atomically  # noqa: E402
+from sumo_net.files import write_figure_png  # noqa: E402
 from sumo_net.scenario import Scenario  # noqa: E402
 
 
@@ -69,7 +69,4 @@ def _route_figure(name: str, route: str, group: pd.DataFrame, path: Path) -> Pat
 
 def _save(fig: plt.Figure, path: Path) -> Path:
     fig.tight_layout()
-    try:
-        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-    finally:
-        plt.close(fig)
+    return write_figure_png(fig, path)
