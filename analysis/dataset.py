@@ -18,7 +18,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.dataset as ds
 
-from analysis.runs import read_json
+from analysis.runs import BATCH_FILE, read_json
 
 #: The hive partition key: a run's directory name inside the batch directory.
 RUN_COLUMN = "run"
@@ -50,7 +50,7 @@ def batch_dataset(batch_dir: str | Path, table: str) -> ds.Dataset:
 
 def batch_runs(batch_dir: str | Path) -> pd.DataFrame:
     """One row per run of the batch (``batch.json``): run, run_id, config_hash, source, status, grid_point."""
-    return pd.DataFrame(read_json(batch_dir, "batch.json")["runs"])
+    return pd.DataFrame(read_json(batch_dir, BATCH_FILE)["runs"])
 
 
 def complete_run_dirs(batch_dir: str | Path) -> list[Path]:
@@ -61,7 +61,7 @@ def complete_run_dirs(batch_dir: str | Path) -> list[Path]:
 
 def is_batch_dir(path: str | Path) -> bool:
     """The directory is a batch directory (it holds ``batch.json``), not a run directory."""
-    return (Path(path) / "batch.json").is_file()
+    return (Path(path) / BATCH_FILE).is_file()
 
 
 def expand_run_dirs(paths: list[str | Path]) -> list[Path]:

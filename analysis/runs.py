@@ -38,12 +38,25 @@ import pyarrow.parquet as pq
 #: conditions with the default 15 variants, about 55 columns, errors included) holds
 #: 700 000 × 55 × 8 B ≈ 310 MB, the summary (about 50 columns) ≈ 280 MB.
 MAX_ROWS_PER_GROUP = 700_000
+#: The file that makes a directory a batch directory (``runner.batch``).
+BATCH_FILE = "batch.json"
 
 
 def read_json(run_dir: Path, name: str) -> dict:
-    """One of the run's JSON files; FileNotFoundError names it if missing."""
+    """One of the run's JSON files; FileNotFoundError names it if missing.
+
+    A batch directory (it holds ``batch.json``) gets a message that lists its
+    runs: commands on one run take one of them, ``massgrade compare`` takes the
+    batch as a whole.
+    """
     path = Path(run_dir) / name
     if not path.is_file():
+        batch = Path(run_dir) / BATCH_FILE
+        if name != BATCH_FILE and batch.is_file():
+            runs = [run["run"] for run in json.loads(batch.read_text())["runs"]]
+            raise FileNotFoundError(
+                f"{run_dir} is a batch directory, not a run directory: give one of its runs "
+                f"({', '.join(runs)}), or compare them all with: massgrade compare {run_dir}")
         raise FileNotFoundError(f"{path}: not found (is {run_dir} a massgrade run directory?)")
     return json.loads(path.read_text())
 

@@ -46,7 +46,7 @@ import pandas as pd
 import pyarrow as pa
 from tqdm import tqdm
 
-from analysis.runs import chunk_paths, read_json
+from analysis.runs import BATCH_FILE, chunk_paths, read_json
 from runner.atomic import write_json, write_parquet
 from runner.experiment import Experiment
 from runner.grid import load_grid, run_name
@@ -285,7 +285,7 @@ def execute_batch(
     outcome.summary = pooled_summary(complete)
     write_parquet(out_dir / "summary.parquet", pa.Table.from_pandas(outcome.summary, preserve_index=False))
     link_dataset(out_dir, complete)
-    write_json(out_dir / "batch.json", {"runs": [_batch_record(item, failed) for item in items]})
+    write_json(out_dir / BATCH_FILE, {"runs": [_batch_record(item, failed) for item in items]})
     return outcome
 
 

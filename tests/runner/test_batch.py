@@ -22,7 +22,7 @@ from dask.distributed import LocalCluster
 from analysis.dataset import batch_runs, complete_run_dirs, expand_run_dirs, read_batch_steps, read_batch_summary
 from analysis.runs import chunk_paths, read_steps
 from runner.batch import BatchFailedError, completed_hash, dask_executor, execute_batch, is_complete, plan_batch, run_batch
-from runner.cli import main
+from runner.cli import EXIT_BAD_INPUT, main
 
 TINY = """
 name = "tiny"
@@ -107,7 +107,7 @@ def test_batch_runs_every_point_and_pools_their_summaries(pool_batch):
     assert batch_runs(out)[["run", "status"]].values.tolist() == [["tiny-seed1", "complete"], ["tiny-seed2", "complete"]]
 
 
-def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch):
+def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch, capsys):
     out, items, _ = pool_batch
     pooled = pd.read_parquet(out / "summary.parquet")
     pd.testing.assert_frame_equal(_sorted(read_batch_summary(out)), _sorted(pooled))
@@ -131,6 +131,9 @@ def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch):
         read_batch_steps(out, columns=["mass"])
     assert complete_run_dirs(out) == [i.run_dir for i in items]
     assert expand_run_dirs([out, items[0].run_dir]) == [items[0].run_dir, items[1].run_dir, items[0].run_dir]
+    assert main(["scores", str(out)]) == EXIT_BAD_INPUT  # one-run commands name the batch's runs
+    assert (f"{out} is a batch directory, not a run directory: give one of its runs (tiny-seed1, tiny-seed2)"
+            in capsys.readouterr().err)
 
 
 def test_a_failing_run_is_recorded_and_the_others_complete(tiny_file, pool, tmp_path, capsys):
