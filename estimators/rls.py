@@ -516,9 +516,7 @@ class RLSMultipleForgetting(Estimator):
         _validate_common(owner, forgetting_mass, residual_std, initial_mass_kg, initial_mass_std_kg, min_speed_mps, 0.0)
         require(0.9 < forgetting_grade <= 1.0, owner, "forgetting_grade", forgetting_grade, "0.9 < λ <= 1")
         require(initial_grade_std > 0, owner, "initial_grade_std", initial_grade_std, "a positive number")
-        bounds = require_pair(owner, "mass_bounds_kg", mass_bounds_kg)
-        require(bounds[0] < initial_mass_kg < bounds[1], owner, "mass_bounds_kg", mass_bounds_kg,
-                f"(lower, upper) with lower < initial_mass_kg={initial_mass_kg} < upper")
+        bounds = _validate_bounds(owner, mass_bounds_kg, initial_mass_kg)
         self.forgetting_mass = forgetting_mass
         self.forgetting_grade = forgetting_grade
         self.residual_std = residual_std
