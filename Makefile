@@ -1,11 +1,11 @@
-# massgrade: `make run` runs the built-in default experiment, `make test` the tests.
+# massgrade: `make run` runs the built-in default experiment, `make test` the tests, `make lint` ruff.
 # Each target creates the virtual environment .venv on first use.
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 RUN_DIR ?= runs/default
 
-.PHONY: run test bench clean
+.PHONY: run test lint bench clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,10 @@ run: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q
+
+# lint: ruff with the rules of pyproject.toml's [tool.ruff]; it must report nothing.
+lint: $(VENV)/.installed
+	$(VENV)/bin/ruff check .
 
 # bench: loop and estimator speed (ratios against baselines in the same run), batch speed-up on
 # 1 vs 2 workers, and the peak memory of a 1 h, 500-truck run (several minutes in all).

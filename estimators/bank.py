@@ -88,7 +88,7 @@ class VariantSpec:
         return {**base, **self.params}
 
     def resolved(self) -> VariantSpec:
-        """This variant with :meth:`resolved_params` as its ``params`` (what it runs, whatever the preset holds later)."""
+        """This variant with :meth:`resolved_params` as its ``params`` (what it runs, whatever its preset is later)."""
         return replace(self, params=self.resolved_params())
 
     def settings(self) -> dict[str, object]:

@@ -105,7 +105,8 @@ def synthesize(vehicle: VehicleParams, duration_s: float, dt_s: float, speed: Pr
                 + m * GRAVITY * (vehicle.rolling_resistance * np.cos(beta) + np.sin(beta)))
     ratio = gear_ratio * vehicle.final_drive * vehicle.driveline_efficiency / vehicle.wheel_radius_m
     torque = traction / ratio * (1.0 + torque_gain_bias + torque_noise_rel * rng.standard_normal(shape))
-    accel = v_dot - v_y * yaw + GRAVITY * np.sin(beta) + accel_offset_mps2 + accel_noise_std * rng.standard_normal(shape)
+    accel = (v_dot - v_y * yaw + GRAVITY * np.sin(beta) + accel_offset_mps2
+             + accel_noise_std * rng.standard_normal(shape))
     signals = {
         "active": np.ones(shape, bool),
         "engine_torque_Nm": torque,

@@ -71,7 +71,8 @@ def rotating_mass(gear_ratio, final_drive, efficiency, wheel_radius_m, engine_in
     (a gear shift, or the clutch slipping below idle speed).
     """
     overall = gear_ratio * final_drive
-    engine = np.where(engine_coupled, (engine_inertia_kgm2 + gearbox_inertia_kgm2) * overall * overall * efficiency, 0.0)
+    engine = np.where(engine_coupled,
+                      (engine_inertia_kgm2 + gearbox_inertia_kgm2) * overall * overall * efficiency, 0.0)
     return (wheel_inertia_kgm2 + engine) / (wheel_radius_m * wheel_radius_m)
 
 

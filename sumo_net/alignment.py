@@ -116,7 +116,8 @@ def element_pieces(elements: list[dict], source: str, min_radius_m: float = MIN_
             expanded.append(("clothoid", transition, np.nan))
             for turn in range(count):
                 if turn and leg:
-                    expanded += [("clothoid", transition, np.nan), ("straight", leg, 0.0), ("clothoid", transition, np.nan)]
+                    expanded += [("clothoid", transition, np.nan), ("straight", leg, 0.0),
+                                 ("clothoid", transition, np.nan)]
                 elif turn:
                     expanded.append(("clothoid", 2.0 * transition, np.nan))
                 expanded.append(("arc", angle / abs(kappa), kappa * (-1) ** turn))
@@ -228,7 +229,7 @@ class Alignment:
             np.linspace(a, b, int(np.ceil((b - a) / step_m - 1e-9)) + 1)[:-1]
             for a, b in zip(self.bounds_m[:-1], self.bounds_m[1:])
         ]
-        return np.concatenate(parts + [[self.length_m]])
+        return np.concatenate([*parts, [self.length_m]])
 
     def _locate(self, s_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s = np.asarray(s_m, dtype=float)

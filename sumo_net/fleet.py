@@ -147,10 +147,12 @@ def energy_params(truck: TruckClass) -> dict[str, str]:
     }
 
 
-def write_routes(entries: list[FleetEntry], route_edges: dict[str, list[str]], loops: set[str], loop_repeats: int, path: Path) -> Path:
+def write_routes(entries: list[FleetEntry], route_edges: dict[str, list[str]], loops: set[str], loop_repeats: int,
+                 path: Path) -> Path:
     """Write the SUMO route file (vTypes, routes, vehicles sorted by departure).
 
-    Each trip's vType ``vt_<vehicle_id>``: ``vClass="truck"``, ``carFollowModel="Krauss"`` (not KraussPS: see README, "Why not KraussPS"),
+    Each trip's vType ``vt_<vehicle_id>``: ``vClass="truck"``, ``carFollowModel="Krauss"``
+    (not KraussPS: see README, "Why not KraussPS"),
     ``length`` of the class, ``mass`` = curb + load, ``emissionClass="Energy/unknown"``,
     params :func:`sumo_net.trucks.vtype_params`, :func:`energy_params` and
     ``massgrade.route``, and the driver's ``accel`` / ``decel`` when the
@@ -217,7 +219,8 @@ def read_fleet(route_file: str | Path) -> dict[str, FleetEntry]:
         except (TypeError, ValueError):
             raise ValueError(f"{source}: attribute 'mass' = {vt.get('mass')!r} is not a number") from None
         if abs(mass - truck.mass_kg(load)) > 1e-6 * mass:
-            raise ValueError(f"{source}: attribute 'mass' = {mass!r} differs from curb + load = {truck.mass_kg(load)!r}")
+            raise ValueError(f"{source}: attribute 'mass' = {mass!r} differs from "
+                             f"curb + load = {truck.mass_kg(load)!r}")
         vtypes[vt_id] = (truck, load, mass, params.get(ROUTE_PARAM), _read_driver(vt, source))
         if TRIP_PARAM in params:
             fleet_trip = _later_trip(vt_id, params, vtypes[vt_id], source)

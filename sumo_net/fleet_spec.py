@@ -72,7 +72,8 @@ class DriverSpec:
             raise ValueError(f"{source}: driver = {value!r} must be a table {{accel_mps2 = …, decel_mps2 = …}}")
         unknown = sorted(set(value) - set(keys))
         if unknown:
-            raise ValueError(f"{source}: driver: unknown key {unknown[0]!r} (= {value[unknown[0]]!r}; allowed: {', '.join(keys)})")
+            raise ValueError(f"{source}: driver: unknown key {unknown[0]!r} "
+                             f"(= {value[unknown[0]]!r}; allowed: {', '.join(keys)})")
         limits = {"accel_mps2": MAX_DRIVER_ACCEL_MPS2, "decel_mps2": MAX_DRIVER_DECEL_MPS2}
         for key in keys:
             if key not in value:
@@ -190,7 +191,8 @@ def _load(value: object, classes: dict[str, float], source: str) -> tuple[str, t
     if not (isinstance(value, dict) and len(value) == 1 and next(iter(value)) in ("kg", "fraction")):
         raise ValueError(f"{source}: load = {value!r} must be \"uniform\", {{kg = [...]}} or {{fraction = [...]}}")
     mode, values = next(iter(value.items()))
-    if not isinstance(values, list) or not values or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+    if not isinstance(values, list) or not values or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
         raise ValueError(f"{source}: load.{mode} = {values!r} must be a non-empty list of numbers")
     for v in values:
         if v < 0:

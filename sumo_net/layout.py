@@ -101,9 +101,11 @@ class Layout:
         for road in spec.roads:
             where = f"{spec.source}: road '{road.id}'"
             if road.from_node not in nodes:
-                raise ValueError(f"{where}: 'from' = {road.from_node!r} is neither a declared node nor the end of an earlier road")
+                raise ValueError(f"{where}: 'from' = {road.from_node!r} is neither a declared node "
+                                 "nor the end of an earlier road")
             geometry = _sample_road(road, nodes[road.from_node], spec, where)
-            end = Pose(geometry.x_m[-1], geometry.y_m[-1], geometry.heading_rad[-1], geometry.z_m[-1], geometry.grade[-1])
+            end = Pose(geometry.x_m[-1], geometry.y_m[-1], geometry.heading_rad[-1], geometry.z_m[-1],
+                       geometry.grade[-1])
             if road.to_node in nodes:
                 _close(geometry, end, nodes[road.to_node], where)
             else:
@@ -140,14 +142,16 @@ def _sample_road(road: RoadSpec, start: Pose, spec: NetworkSpec, where: str) -> 
     last_tangent = alignment.length_m - sum(road.tangents_m)
     if last_tangent <= 0:
         raise ValueError(
-            f"{where}: 'tangents_m' sum {sum(road.tangents_m):g} m is not shorter than the road ({alignment.length_m:.1f} m)"
+            f"{where}: 'tangents_m' sum {sum(road.tangents_m):g} m is not shorter than the road "
+            f"({alignment.length_m:.1f} m)"
         )
     if abs(road.grades_pct[0] / 100 - start.grade) > 1e-9:
         raise ValueError(
             f"{where}: first grade {road.grades_pct[0]:g} % differs from the grade {start.grade * 100:g} % at its "
             f"start node {road.from_node!r} (the slope must be continuous)"
         )
-    profile = VerticalProfile(road.grades_pct, [*road.tangents_m, last_tangent], road.vertical_curves_m, start.z_m, where)
+    profile = VerticalProfile(road.grades_pct, [*road.tangents_m, last_tangent], road.vertical_curves_m, start.z_m,
+                              where)
     plan = alignment.sample(spec.step_m)
     return RoadGeometry(
         id=road.id,

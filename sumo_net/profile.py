@@ -67,11 +67,14 @@ class VerticalProfile:
                 )
         # Breakpoints of the piecewise-linear grade.
         self._knots = np.concatenate(
-            [[0.0], np.column_stack([self.pvi_m - self.curve_lengths_m / 2, self.pvi_m + self.curve_lengths_m / 2]).ravel(), [self.length_m]]
+            [[0.0],
+             np.column_stack([self.pvi_m - self.curve_lengths_m / 2, self.pvi_m + self.curve_lengths_m / 2]).ravel(),
+             [self.length_m]]
         )
         self._knot_grades = np.concatenate([[self.grades[0]], _pairs(self.grades), [self.grades[-1]]])
         segment = np.diff(self._knots)
-        self._knot_z = self.z0_m + np.concatenate([[0.0], np.cumsum(0.5 * (self._knot_grades[1:] + self._knot_grades[:-1]) * segment)])
+        mean_grades = 0.5 * (self._knot_grades[1:] + self._knot_grades[:-1])
+        self._knot_z = self.z0_m + np.concatenate([[0.0], np.cumsum(mean_grades * segment)])
 
     @property
     def length_m(self) -> float:

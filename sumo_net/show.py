@@ -59,7 +59,8 @@ def _route_figure(name: str, route: str, group: pd.DataFrame, path: Path) -> Pat
     fig.colorbar(points, ax=plan, label="grade [%]", shrink=0.8)
     s_km = group["s_m"] / 1000
     profile.plot(s_km, group["z_m"], "k-", lw=1.5)
-    profile.set(xlabel="distance along route [km]", ylabel="elevation [m]", title=f"{name} / {route}: elevation and grade")
+    profile.set(xlabel="distance along route [km]", ylabel="elevation [m]",
+                title=f"{name} / {route}: elevation and grade")
     grade_axis = profile.twinx()
     grade_axis.plot(s_km, group["grade_pct"], "C3-", lw=0.8)
     grade_axis.set_ylabel("grade [%]", color="C3")

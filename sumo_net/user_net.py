@@ -12,6 +12,7 @@ between them.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -82,7 +83,8 @@ def load_user_network(
                 raise ValueError(f"{net_file}: route {name!r}: unknown edge {edge_id!r}")
             edge = net.getEdge(edge_id)
             if k and edges[-1][1].getToNode() != edge.getFromNode():
-                raise ValueError(f"{net_file}: route {name!r}: edge {edge_ids[k - 1]!r} does not lead to edge {edge_id!r}")
+                raise ValueError(f"{net_file}: route {name!r}: edge {edge_ids[k - 1]!r} "
+                                 f"does not lead to edge {edge_id!r}")
             edges.append((edge_id, edge))
         truth, summary = route_tables(name, [edge_samples(e, step_m) for _, e in edges])
         truths.append(truth)
@@ -107,7 +109,7 @@ def edge_samples(edge: sumolib.net.edge.Edge, step_m: float) -> EdgeSamples:
     shape, vertex_s = shape[keep], np.concatenate([[0.0], np.cumsum(d2[d2 > 1e-9])])
     seg_grade = np.diff(shape[:, 2]) / np.diff(vertex_s)
     stations = np.concatenate(
-        [np.linspace(a, b, int(np.ceil((b - a) / step_m)) + 1)[:-1] for a, b in zip(vertex_s[:-1], vertex_s[1:])]
+        [np.linspace(a, b, int(np.ceil((b - a) / step_m)) + 1)[:-1] for a, b in itertools.pairwise(vertex_s)]
         + [vertex_s[-1:]]
     )
     segment = np.clip(np.searchsorted(vertex_s, stations, side="right") - 1, 0, len(seg_grade) - 1)

@@ -48,7 +48,7 @@ def figure_name(quantity: str, metric: str) -> str:
 
 def add_comparison(doc: Document, result: VariantComparison, level: int = 2, figures: bool = True) -> Document:
     """Append the comparison's tables (one per quantity and metric), with their figures, to ``doc``."""
-    for (quantity, metric), values in result.values.items():
+    for quantity, metric in result.values:
         rows = result.rows(quantity, metric)
         n = int(rows["n_trucks"].iloc[0])
         dropped = result.dropped[quantity]

@@ -131,7 +131,8 @@ def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, 
     unit = SAMPLE_UNITS[quantity]
     label = f"{quantity} {words} [{unit}]" if kind != "count" else words
     shapes = NetworkShapes.read(scenario.net_file)
-    ends = {route: (rows["edge_id"].iloc[0], rows["edge_id"].iloc[-1]) for route, rows in edges.groupby("route", sort=False)}
+    ends = {route: (rows["edge_id"].iloc[0], rows["edge_id"].iloc[-1])
+            for route, rows in edges.groupby("route", sort=False)}
     stem = f"network_{quantity}_{metric}"
     title = f"run {run_id}: {label} per network edge, over every truck that drove it"
     if kind == "count":  # the same for every estimator: one panel
@@ -187,7 +188,8 @@ class RouteProfiles:
             on_route = routes_of == route
             for v in self.slope_estimators:
                 self.slope_means[route, v].append(truck_bin_means(
-                    s_m[on_route], steps[estimate_column(v, "slope_rad")].to_numpy()[on_route], ids[on_route], self.segment_m))
+                    s_m[on_route], steps[estimate_column(v, "slope_rad")].to_numpy()[on_route], ids[on_route],
+                    self.segment_m))
             for v in self.plotted:
                 self.error_means[route, v].append(truck_bin_means(
                     s_m[on_route], steps[error_column(v, self.quantity)].to_numpy()[on_route], ids[on_route], width))
@@ -277,11 +279,13 @@ def run_map(
     written.append(write_edgedata(result_tables["edges.csv"], out / "edgedata.xml", 0.0, float(manifest["last_t_s"]),
                                   run_id, float(manifest["step_s"]) * int(manifest["record_every"])))
     by_name = estimators is not None if per_estimator is None else per_estimator
-    written += _network_pngs(scenario, edges, result_tables["edges.csv"], plotted, by_name, quantity, metric, run_id, out)
+    written += _network_pngs(scenario, edges, result_tables["edges.csv"], plotted, by_name, quantity, metric, run_id,
+                             out)
     for route in chosen_routes:
         written += profiles.plot(route, truth[truth["route"] == route],
                                  edges.loc[edges["route"] == route, "s_start_m"].to_numpy(), out)
-    return MapResult(result_tables["edges.csv"], result_tables["route_edges.csv"], result_tables["segments.csv"], written)
+    return MapResult(result_tables["edges.csv"], result_tables["route_edges.csv"], result_tables["segments.csv"],
+                     written)
 
 
 def write_maps(run_dir: str | Path, out_dir: str | Path | None = None, estimators: list[str] | None = None,

@@ -83,7 +83,8 @@ def station_m(steps: pd.DataFrame, truth: pd.DataFrame) -> np.ndarray:
     return s
 
 
-def grouped_sums(steps: pd.DataFrame, by: list[str], variants: dict[str, list[str]]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def grouped_sums(steps: pd.DataFrame, by: list[str],
+                 variants: dict[str, list[str]]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """What :func:`grouped_accuracy` merges from one set of whole trucks.
 
     Returns
@@ -183,7 +184,7 @@ class SegmentAccuracy:
         self._parts: dict[str, list] = {"network": [], "route": [], "segment": []}
 
     def add(self, steps: pd.DataFrame, s_m: np.ndarray) -> SegmentAccuracy:
-        """Add the scored samples of whole trucks (``route``, ``edge``, ``truck_id``, error columns) at stations ``s_m``."""
+        """Add the scored samples of whole trucks (``route``, ``edge``, ``truck_id``, errors) at stations ``s_m``."""
         on_edges = _with_edge_id(steps)
         self._parts["route"].append(grouped_sums(on_edges, ["route", "edge_id"], self.variants))
         on_edges = on_edges[on_edges["edge_id"].isin(self.edges["edge_id"]).to_numpy()]
@@ -211,7 +212,8 @@ class SegmentAccuracy:
         ``edges`` (junction-internal lanes) are left out."""
         metrics = grouped_accuracy(self._parts["network"], ["edge_id"], self.variants)
         routes = self.edges.groupby("edge_id", sort=False)["route"].agg(";".join).rename("routes")
-        geometry = self.edges.drop_duplicates("edge_id")[["edge_id", *NETWORK_EDGE_GEOMETRY]].merge(routes, on="edge_id")
+        geometry = (self.edges.drop_duplicates("edge_id")[["edge_id", *NETWORK_EDGE_GEOMETRY]]
+                    .merge(routes, on="edge_id"))
         return _counts_as_int(geometry.merge(metrics, on="edge_id", how="left"))
 
     @property

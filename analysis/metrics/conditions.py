@@ -32,6 +32,8 @@ intervals (:func:`analysis.metrics.summary.fleet_means`) join the pooled table
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pandas as pd
 
@@ -61,7 +63,7 @@ def _two_way(flags: np.ndarray, on: str, off: str) -> pd.Categorical:
 
 def _ascending(name: str, values: tuple[float, ...]) -> tuple[float, ...]:
     values = tuple(float(v) for v in values)
-    if not values or any(b <= a for a, b in zip(values, values[1:])):
+    if not values or any(b <= a for a, b in itertools.pairwise(values)):
         raise ValueError(f"{name} = {values!r} must be a non-empty strictly increasing sequence")
     return values
 
@@ -137,13 +139,13 @@ class DrivingConditions:
                 f"steep down < −{g2:g} %", f"moderate down −{g2:g}…−{g1:g} %", f"flat |g| < {g1:g} %",
                 f"moderate up {g1:g}–{g2:g} %", f"steep up ≥ {g2:g} %"]),
             "speed": _interval_labels(speed, v, [f"< {v[0]:g} m/s"] + [
-                f"{a:g}–{b:g} m/s" for a, b in zip(v, v[1:])] + [f"≥ {v[-1]:g} m/s"]),
+                f"{a:g}–{b:g} m/s" for a, b in itertools.pairwise(v)] + [f"≥ {v[-1]:g} m/s"]),
             "shifting": _two_way(steps[true_column("shifting")].to_numpy(dtype=bool), "shifting", "in gear"),
             "braking": _two_way(steps[true_column("brake")].to_numpy(dtype=bool), "braking", "not braking"),
             "faults": _two_way(any_fault, "fault active", "clean"),
             "truck_class": pd.Categorical(classes.astype(str), categories=sorted(map(str, names)), ordered=True),
             "load": _interval_labels(steps["load_share"].to_numpy(dtype=float), s, [f"load < {s[0]:.0%}"] + [
-                f"load {a:.0%}–{b:.0%}" for a, b in zip(s, s[1:])] + [f"load ≥ {s[-1]:.0%}"]),
+                f"load {a:.0%}–{b:.0%}" for a, b in itertools.pairwise(s)] + [f"load ≥ {s[-1]:.0%}"]),
         }
         return pd.DataFrame(labels, index=steps.index)
 
@@ -155,7 +157,8 @@ def condition_sums(
     :func:`pooled_condition_accuracy`."""
     conditions = conditions or DrivingConditions()
     labels = conditions.labels(steps)
-    return {family: accuracy_sums(steps.assign(bin=labels[family]), ["bin"], variants) for family in conditions.families}
+    return {family: accuracy_sums(steps.assign(bin=labels[family]), ["bin"], variants)
+            for family in conditions.families}
 
 
 def pooled_condition_accuracy(

@@ -128,7 +128,7 @@ def accuracy_sums(steps: pd.DataFrame, by: list[str], variants: dict[str, list[s
                          index=steps.index)
     terms = pd.DataFrame({f"{name}:{pair}": METRICS[name].term(errors[pair])
                           for name in POOLED_METRICS for pair in errors.columns}, index=steps.index)
-    frame = pd.concat([errors, modes, terms], axis=1).join(steps[list(by) + ["truck_id"]])
+    frame = pd.concat([errors, modes, terms], axis=1).join(steps[[*list(by), "truck_id"]])
     grouped = frame.groupby(list(by), observed=True, sort=True)
     counts = grouped[[*errors.columns, *modes.columns]].count().add_prefix("n:")
     table = pd.concat([pd.DataFrame({"n_samples": grouped.size(), "n_trucks": grouped["truck_id"].nunique()}),

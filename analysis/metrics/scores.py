@@ -145,7 +145,8 @@ def score_run(
     per_truck = merge_condition_truck_scores(truck_parts)
     per_truck.insert(0, "run_id", summary["run_id"].iloc[0] if len(summary) else "")
     fleet = fleet_scores(summary, per_truck, n_resamples, seed, min_samples)
-    table = with_fleet_intervals(pooled_condition_accuracy(sums, variants, conditions), fleet[fleet["condition"] != ALL])
+    table = with_fleet_intervals(pooled_condition_accuracy(sums, variants, conditions),
+                                 fleet[fleet["condition"] != ALL])
     return RunScores(run_dir, variants, summary, per_truck, fleet, table)
 
 
@@ -174,7 +175,8 @@ def write_scores(
 
 
 def metric_table(fleet: pd.DataFrame, metric: str, source: str | Path = "fleet scores") -> pd.DataFrame:
-    """One metric of the fleet scores as text cells ``mean [ci_low, ci_high]``: rows (condition, label), columns variants.
+    """One metric of the fleet scores as text cells ``mean [ci_low, ci_high]``: rows (condition, label), columns
+    variants.
 
     Columns are named ``<estimator>.<quantity> [<unit>]`` (the metric's unit,
     :meth:`analysis.metrics.registry.Metric.unit_for`); rows where no variant has a value are left out.

@@ -138,7 +138,8 @@ def summarize_run(run_dir: Path, max_rows: int | None = None) -> pd.DataFrame:
     for group in truck_groups(run_dir, max_rows):
         rows += _truck_rows(read_steps(run_dir, needed, trucks=group), variants, kinds, meta["scoring"])
     columns = [
-        "run_id", "truck_id", "trip", "truck_class", "route", "load_kg", "mass_true_kg", "estimator", "kind", "quantity",
+        "run_id", "truck_id", "trip", "truck_class", "route", "load_kg", "mass_true_kg", "estimator", "kind",
+        "quantity",
         *metrics_of("summary"), "unit", "sumo_teleports", "sumo_emergency_stops", "sumo_collisions", "removed_early",
     ]
     if not rows:
@@ -256,7 +257,7 @@ def fleet_table(summary: pd.DataFrame, n_resamples: int = N_RESAMPLES, seed: int
 
 
 def format_interval(mean: float, low: float, high: float) -> str:
-    """A mean with its interval, three significant digits: ``0.433 [0.412, 0.461]`` ("—" when the mean is not finite)."""
+    """A mean with its interval to three significant digits, ``0.433 [0.412, 0.461]`` ("—" for a non-finite mean)."""
     return format_number(mean) if not np.isfinite(mean) else (
         f"{format_number(mean, 3)} [{format_number(low, 3)}, {format_number(high, 3)}]")
 

@@ -43,6 +43,12 @@ def _inline_html(text: str) -> str:
     return re.sub(r"`(.+?)`", r"<code>\1</code>", escaped)
 
 
+def _html_row(tag: str, cells, sides: list[str]) -> str:
+    """One ``<tr>`` of ``<tag>`` cells, cell i aligned ``sides[i]`` (``left`` / ``right``)."""
+    return "<tr>" + "".join(f'<{tag} style="text-align:{side}">{_inline_html(str(c))}</{tag}>'
+                            for c, side in zip(cells, sides)) + "</tr>"
+
+
 @dataclass
 class Document:
     """An ordered list of blocks; :meth:`markdown` and :meth:`html` render it.
@@ -114,11 +120,9 @@ class Document:
             elif kind == "table":
                 frame, align = content
                 sides = ["left" if a == "l" else "right" for a in align]
-                row = lambda tag, cells: "<tr>" + "".join(  # noqa: E731
-                    f'<{tag} style="text-align:{side}">{_inline_html(str(c))}</{tag}>'
-                    for c, side in zip(cells, sides)) + "</tr>"
-                body.append("<table>\n<thead>" + row("th", frame.columns) + "</thead>\n<tbody>\n"
-                            + "\n".join(row("td", r) for r in frame.itertuples(index=False)) + "\n</tbody></table>")
+                body.append("<table>\n<thead>" + _html_row("th", frame.columns, sides) + "</thead>\n<tbody>\n"
+                            + "\n".join(_html_row("td", r, sides) for r in frame.itertuples(index=False))
+                            + "\n</tbody></table>")
             else:
                 path, caption = content
                 body.append(f'<figure><img src="{html.escape(path)}" alt="{html.escape(caption)}">'

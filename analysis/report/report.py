@@ -198,7 +198,8 @@ def _add_fleet_table(doc: Document, run_dir: Path, summary: pd.DataFrame, seed: 
     doc.paragraph("Per estimator: `mass_rmse_kg` pooled over all scored samples; the other columns are means over "
                   "trucks with a 95 % bootstrap CI over trucks (`t_conv_5pct_s`: time until the mass error "
                   f"settled within ±5 %, over the trucks where it did); `converged_{tolerance:.0%}` = share of trucks "
-                  f"whose mass error stayed within {100 * tolerance:g} % over their last {scoring['converged_window_s']:g} s; "
+                  f"whose mass error stayed within {100 * tolerance:g} % over their last "
+                  f"{scoring['converged_window_s']:g} s; "
                   "`gated_share` = share of the recorded steps on which the variant rejected a present "
                   "measurement (supervision or χ² gate).")
     cells = fleet_cells(fleet_table(summary, seed=seed), tolerance)

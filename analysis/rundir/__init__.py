@@ -20,7 +20,8 @@ from analysis.rundir.dataset import (
 from analysis.rundir.layout import (
     ALL_FAULTS, BATCH_FILE, CHECKPOINT_DIR, CHECKPOINT_LOOP_GLOB, CHECKPOINT_STATE_GLOB, CHUNK_GLOB, DATASET_DIR,
     DATASET_TABLES, EXPERIMENT_FILE, FAULT_PREFIX, KEY_COLUMNS, MANIFEST_FILE, POSITION_COLUMNS, REPLAY_PREFIX,
-    RUN_COLUMN, RUN_FILE, SCENARIO_DIR, SENSOR_PREFIX, STEPS_DIR, SUMMARY_FILE, TRIP_COLUMN, TRUCKS_FILE, TRUE_PREFIX, UNIT_COLUMNS,
+    RUN_COLUMN, RUN_FILE, SCENARIO_DIR, SENSOR_PREFIX, STEPS_DIR, SUMMARY_FILE, TRIP_COLUMN, TRUCKS_FILE, TRUE_PREFIX,
+    UNIT_COLUMNS,
     VEHICLE_PREFIX, RecordedColumn, checkpoint_names, chunk_index, chunk_name, dataset_part_name, dataset_partition,
     estimate_column, estimate_variant, expand_faults, fault_column, fault_columns, parse_column, replay_dir_name,
     sensor_column, true_column, vehicle_column,
@@ -48,6 +49,7 @@ __all__ = [
     "load_summary", "parse_column", "partition_trucks", "pool_summaries", "read_batch_record", "read_batch_steps",
     "read_batch_summary", "read_experiment", "read_json", "read_manifest", "read_run_record", "read_steps",
     "read_trucks", "record_version", "remove_results", "replay_dir_name", "sensor_column", "step_columns",
-    "trip_ids", "truck_groups", "truck_row_counts", "true_column", "vehicle_column", "version_error", "write_batch_record",
+    "trip_ids", "truck_groups", "truck_row_counts", "true_column", "vehicle_column", "version_error",
+    "write_batch_record",
     "write_chunk", "write_experiment", "write_manifest", "write_run_record", "write_summary", "write_trucks",
 ]

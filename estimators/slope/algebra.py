@@ -78,7 +78,7 @@ _MOMENTS = np.array([[0.25, 0.25, 0.25, 0.25],
 
 
 def _new_state(like: np.ndarray, out: np.ndarray | None) -> np.ndarray:
-    return np.empty((5,) + np.shape(like)) if out is None else out
+    return np.empty((5, *np.shape(like))) if out is None else out
 
 
 def cubature_points(state: State) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -87,7 +87,7 @@ def cubature_points(state: State) -> tuple[np.ndarray, np.ndarray, tuple[np.ndar
     a = np.sqrt(2.0 * P00)
     c = 2.0 * P01 / a
     d = np.sqrt(np.maximum(2.0 * P11 - c * c, 0.0))
-    pv = np.empty((4,) + v.shape)
+    pv = np.empty((4, *v.shape))
     pb = np.empty_like(pv)
     np.add(v, a, out=pv[0])
     np.subtract(v, a, out=pv[1])
@@ -106,7 +106,7 @@ def point_moments(values: np.ndarray) -> np.ndarray:
 
 def ckf_predict(state: State, law: AccelerationLaw, dt: float, Q, out: np.ndarray | None = None) -> np.ndarray:
     """Cubature time update: propagate the points through f, add Q."""
-    v, b, P00, P01, P11 = state
+    v, b, P00, P01, _P11 = state
     pv, pb, (a, c, d) = cubature_points(state)
     m, h1, h2, g = point_moments(law.value(pv, pb))
     out = _new_state(v, out)
@@ -121,7 +121,7 @@ def ckf_predict(state: State, law: AccelerationLaw, dt: float, Q, out: np.ndarra
 def ckf_update(state: State, law: AccelerationLaw, z_speed: np.ndarray, z_accel: np.ndarray, R,
                out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cubature measurement update from points regenerated at the predicted state."""
-    v, b, P00, P01, P11 = state
+    v, _b, P00, P01, _P11 = state
     pv, pb, (a, c, d) = cubature_points(state)
     m, h1, h2, g = point_moments(law.value(pv, pb))
     S01 = 0.5 * a * h1

@@ -126,7 +126,7 @@ class GaussianSlopeEstimator(Estimator):
 
     def _allocate_gaussian(self, shape: tuple[int, ...]) -> None:
         """``state_`` of shape (5, *shape) with its row views, two step buffers, and the gate and monitor."""
-        self.state_ = np.empty((5,) + shape)
+        self.state_ = np.empty((5, *shape))
         self.v_, self.b_, self.P00_, self.P01_, self.P11_ = self.state_
         self._prior = np.empty_like(self.state_)
         self._posterior = np.empty_like(self.state_)

@@ -122,7 +122,7 @@ class AccelerationLaw:
     @classmethod
     def stack(cls, laws: Sequence[AccelerationLaw]) -> AccelerationLaw:
         """One law over a leading axis of filters, row j from ``laws[j]``; it falls back where any of them does."""
-        rows = {name: np.empty((len(laws),) + np.shape(laws[0].drive)) for name in ("drive", "drag_per_mass", "rolling")}
+        rows = {name: np.empty((len(laws), *np.shape(laws[0].drive))) for name in ("drive", "drag_per_mass", "rolling")}
         for name, stacked in rows.items():
             for row, law in zip(stacked, laws):
                 row[...] = getattr(law, name)

@@ -42,7 +42,8 @@ def _twin_factory(kind: str, est):
     if kind == "mffrls_offset":
         return lambda row: (lambda t: (lambda f, i, m: t.step(f, i, row)))(ScalarMFFRLSOffset(est.get_params()))
     if kind == "rls_mf":
-        return lambda row: (lambda t: (lambda f, i, m: t.step(f, i, row)))(ScalarRLSMultipleForgetting(est.get_params()))
+        return lambda row: (lambda t: (lambda f, i, m: t.step(f, i, row)))(
+            ScalarRLSMultipleForgetting(est.get_params()))
     if kind == "imm_ckf":
         return lambda row: IMMTwin(est.get_params(), row).step
     if kind in ("ckf_kinematic", "ckf_dynamic", "ekf_kinematic", "ekf_dynamic"):

@@ -27,7 +27,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     if outcome.checked:
         print(f"{len(outcome.checked)} variant(s) as recorded: {', '.join(outcome.checked)}")
     if outcome.differing:
-        print(f"massgrade: {len(outcome.differing)} column(s) differ from the recording: {', '.join(outcome.differing)}")
+        print(f"massgrade: {len(outcome.differing)} column(s) differ from the recording: "
+              f"{', '.join(outcome.differing)}")
         return 1
     if outcome.checked:
         print("every estimate of these is bit-identical to the recording")

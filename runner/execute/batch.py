@@ -129,7 +129,8 @@ def plan_batch(experiment_paths: list[str | None], seeds: list[int] | None, out_
 
 
 def batch_items(experiments: list[Experiment], out_dir: Path) -> list[BatchItem]:
-    """The batch items of resolved experiments: each in ``out_dir/<run name>`` (:func:`runner.experiment.grid.run_name`).
+    """The batch items of resolved experiments, each in ``out_dir/<run name>``
+    (:func:`runner.experiment.grid.run_name`).
 
     Raises
     ------

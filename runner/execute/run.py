@@ -142,7 +142,8 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
     if resume:
         recorded = read_experiment(run_dir)["run_id"]
         if recorded != experiment.run_id:
-            raise ValueError(f"{run_dir}: holds run {recorded}, not {experiment.run_id}: cannot resume it with this experiment")
+            raise ValueError(f"{run_dir}: holds run {recorded}, not {experiment.run_id}: "
+                             "cannot resume it with this experiment")
         scenario = Scenario.from_dir(run_dir / SCENARIO_DIR)
     else:
         run_dir.mkdir(parents=True, exist_ok=True)

@@ -136,12 +136,14 @@ def with_value(doc: dict, key: str, value: Any, source: str) -> dict:
 def _named_element(doc: dict, array: str, name: str, key: str, source: str) -> dict:
     elements = doc.get(array)
     if not isinstance(elements, list):
-        raise ExperimentError(f"{source}: [{GRID_TABLE}] {key!r}: the experiment has no [[{array}]] tables to pick from")
+        raise ExperimentError(f"{source}: [{GRID_TABLE}] {key!r}: "
+                              f"the experiment has no [[{array}]] tables to pick from")
     for element in elements:
         if isinstance(element, dict) and element.get("name") == name:
             return element
     names = [e.get("name") for e in elements if isinstance(e, dict)]
-    raise ExperimentError(f"{source}: [{GRID_TABLE}] {key!r}: no [[{array}]] named {name!r} (have: {', '.join(map(str, names))})")
+    raise ExperimentError(f"{source}: [{GRID_TABLE}] {key!r}: no [[{array}]] named {name!r} "
+                          f"(have: {', '.join(map(str, names))})")
 
 
 def expand_grid(doc: dict, source: str, base: Path, seeds: list[int] | None = None) -> list[Experiment]:
@@ -182,7 +184,8 @@ def expand_grid(doc: dict, source: str, base: Path, seeds: list[int] | None = No
     names = [run_name(e) for e in experiments]
     clash = next((n for n in names if names.count(n) > 1), None)
     if clash is not None:
-        raise ExperimentError(f"{source}: [{GRID_TABLE}] two points would both be named {clash!r}; make the values differ")
+        raise ExperimentError(f"{source}: [{GRID_TABLE}] two points would both be named {clash!r}; "
+                              "make the values differ")
     return experiments
 
 

@@ -191,7 +191,8 @@ def _slope_reasons(case_frame: pd.DataFrame, paperlike: pd.DataFrame) -> list[st
         f"{clean['speed_rate_noise_var_m2ps4'] / PAPER_SPEED_RATE_VARIANCE:.0f} times the paper's "
         f"R₂ = {PAPER_SPEED_RATE_VARIANCE:g}: the filters trust it too much and carry its noise into β "
         f"(the paper does not state its sampling rate; the variance grows as 1/Δt²). With Q and R for 10 Hz "
-        f"(preset \"tuned\", estimators/presets.py) they reach {_span(bench.loc[tuned], digits=2)}° (realistic sensors: "
+        f"(preset \"tuned\", estimators/presets.py) they reach {_span(bench.loc[tuned], digits=2)}° "
+        "(realistic sensors: "
         f"{_span(realistic.loc[tuned], digits=2)}°), the paper's level (0.30–0.35° for dynamic and IMM).",
     ]
     if len(turning) and len(straight):

@@ -83,7 +83,7 @@ def case_table(summary: pd.DataFrame, case: PaperCase) -> pd.DataFrame:
     loads = bench.index.get_level_values("load_kg")
     table = pd.DataFrame(index=bench.index)
     for estimator in case.estimators:
-        table[estimator] = bench[estimator] if estimator in bench else np.nan
+        table[estimator] = bench.get(estimator, np.nan)
         if any(estimator in values for values in (case.paper or {}).values()):
             table[f"{estimator} (paper)"] = [_paper_value(case, load, estimator) for load in loads]
     for a, b in case.ratios:

@@ -10,6 +10,7 @@ results into fixed slot arrays.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,10 +39,8 @@ def start_simulation(sumocfg: Path, step_s: float, seed: int, extra: tuple[str, 
     """
     if not Path(sumocfg).is_file():
         raise FileNotFoundError(f"SUMO configuration not found: {sumocfg}")
-    try:
+    with contextlib.suppress(libsumo.TraCIException):
         libsumo.close()
-    except libsumo.TraCIException:
-        pass
     libsumo.start(
         [
             "sumo",
@@ -61,10 +60,8 @@ def start_simulation(sumocfg: Path, step_s: float, seed: int, extra: tuple[str, 
 
 def close_simulation() -> None:
     """Close the running simulation, if any."""
-    try:
+    with contextlib.suppress(libsumo.TraCIException):
         libsumo.close()
-    except libsumo.TraCIException:
-        pass
 
 
 @dataclass

@@ -57,7 +57,8 @@ class DriverExcitation:
 
     def __post_init__(self) -> None:
         for name, ok, expected in (
-                ("speed_variation", 0.0 <= self.speed_variation <= MAX_SPEED_VARIATION, f"in [0, {MAX_SPEED_VARIATION}]"),
+                ("speed_variation", 0.0 <= self.speed_variation <= MAX_SPEED_VARIATION,
+                 f"in [0, {MAX_SPEED_VARIATION}]"),
                 ("period_s", self.period_s > 0 and math.isfinite(self.period_s), "a finite number > 0")):
             if not ok:
                 raise ValueError(f"{name} = {getattr(self, name)!r} must be {expected}")

@@ -58,7 +58,7 @@ class GnssReceiver:
              slope_rad: np.ndarray, altitude_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(speed over ground, altitude) of every slot at this frame, NaN where there is no fix."""
         c = self.config
-        every = max(1, int(round(1.0 / (c.gnss_rate_hz * dt))))
+        every = max(1, round(1.0 / (c.gnss_rate_hz * dt)))
         fix = active & (sample % np.uint64(every) == 0)
         if not fix.any():
             nan = np.full(active.shape, np.nan)

@@ -294,7 +294,8 @@ class TruckPlant:
 
     def _commit(self, active, v_new, accel, gear) -> None:
         for state, value in ((self.speed_mps_, v_new), (self.accel_mps2_, accel), (self.gear_index_, gear.gear_index),
-                             (self.shift_remaining_s_, gear.shift_remaining_s), (self.since_shift_s_, gear.since_shift_s)):
+                             (self.shift_remaining_s_, gear.shift_remaining_s),
+                             (self.since_shift_s_, gear.since_shift_s)):
             np.copyto(state, value, where=active)
 
     def _plant_state(self, active, v0, v_new, accel, torque, gear, hold, forces) -> PlantState:
@@ -307,7 +308,8 @@ class TruckPlant:
             gear_ratio=only_active(active, gear.ratio),
             shifting=gear.shifting & active,
             brake=(hold | (forces["brake_force_N"] > EPS)) & active,
-            wheel_power_W=only_active(active, (forces["traction_force_N"] - forces["brake_force_N"]) * 0.5 * (v0 + v_new)),
+            wheel_power_W=only_active(active,
+                                      (forces["traction_force_N"] - forces["brake_force_N"]) * 0.5 * (v0 + v_new)),
             mass_kg=only_active(active, self.mass_kg_),
             **{name: only_active(active, value) for name, value in forces.items()},
         )

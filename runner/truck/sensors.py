@@ -156,7 +156,7 @@ class SensorSuite:
     def _delayed_torque(self, dt: float, active: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """True torque τ = ``torque_latency_s`` ago, linearly interpolated in the step history."""
         lag = self.config.torque_latency_s / dt
-        whole = int(math.floor(lag + 1e-9))
+        whole = math.floor(lag + 1e-9)
         depth = whole + 2
         if self._torque_history.shape[1] < depth:
             grown = np.repeat(self._torque_history[:, -1:], depth, axis=1)
@@ -239,10 +239,12 @@ class SensorSuite:
         if c.lateral_accelerometer:
             noise = normals(self.key_, self.sample_, _LAT_CHANNEL)[:, 0]
             lat_true = np.zeros(self.n_slots) if lateral is None else lateral.lateral_accel_mps2
-            out["lat_accel_mps2"] = only_active(active, lat_true + self.lat_accel_bias_mps2_ + c.lat_accel_noise_mps2 * noise)
+            out["lat_accel_mps2"] = only_active(
+                active, lat_true + self.lat_accel_bias_mps2_ + c.lat_accel_noise_mps2 * noise)
         if c.gnss:
             if altitude_m is None:
                 raise ValueError("SensorSuite.read: a GNSS receiver needs the true altitude (altitude_m)")
-            speed, altitude = self.gnss_.read(dt, active, self.key_, self.sample_, plant.speed_mps, slope_rad, altitude_m)
+            speed, altitude = self.gnss_.read(dt, active, self.key_, self.sample_, plant.speed_mps, slope_rad,
+                                              altitude_m)
             out["gnss_speed_mps"], out["gnss_altitude_m"] = speed, altitude
         return out

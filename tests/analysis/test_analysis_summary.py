@@ -127,7 +127,8 @@ def test_a_run_shorter_than_the_warm_up_has_an_empty_summary_with_the_columns(ha
     write_experiment(hand_made_run, meta)
     summary = summarize_run(hand_made_run)
     assert summary.empty
-    assert {"run_id", "truck_id", "estimator", "quantity", "rmse", "bias", "p95_abs_error", "unit"} <= set(summary.columns)
+    assert ({"run_id", "truck_id", "estimator", "quantity", "rmse", "bias", "p95_abs_error", "unit"}
+            <= set(summary.columns))
 
 
 # --------------------------------------------------------------------------- settling times, step shares
@@ -243,7 +244,8 @@ def test_fleet_table_means_and_intervals_come_from_the_per_truck_rows(tiny_run):
     for column in ("mass_rmse_pct", "slope_rmse_deg"):
         finite = table[table[column].notna()]
         assert len(finite) >= 4
-        assert (finite[f"{column}_ci_low"] <= finite[column]).all() and (finite[column] <= finite[f"{column}_ci_high"]).all()
+        assert (finite[f"{column}_ci_low"] <= finite[column]).all()
+        assert (finite[column] <= finite[f"{column}_ci_high"]).all()
         assert (finite[f"{column}_ci_low"] < finite[f"{column}_ci_high"]).all()
     assert set(metrics_of("scores")) <= set(summary.columns)
 

@@ -221,7 +221,8 @@ def test_truck_values_are_percent_of_the_true_mass_absolute_where_signed_and_com
     assert mass["M"].tolist() == pytest.approx([10.0, 5.0]) and mass["N"].tolist() == pytest.approx([5.0, 2.5])
     assert truck_values(summary, "mass", "abs_bias", ["M"])["M"].tolist() == pytest.approx([8.0, 4.0, 4.0])
     assert truck_values(summary, "slope", "abs_bias")["A"].tolist() == pytest.approx([0.5, 0.5, 0.5])
-    with pytest.raises(ValueError, match=f"unknown metric 'rms' for compare; available: {', '.join(metrics_of('compare'))}"):
+    with pytest.raises(ValueError,
+                       match=f"unknown metric 'rms' for compare; available: {', '.join(metrics_of('compare'))}"):
         truck_values(summary, "slope", "rms")
     with pytest.raises(ValueError, match="unknown estimator 'M' for slope; available: A, B, C"):
         truck_values(summary, "slope", "rmse", ["A", "M"])
@@ -285,7 +286,7 @@ def test_pooled_runs_pair_every_truck_with_the_runs_own_summaries(two_runs):
 
 
 def test_compare_refuses_a_run_given_twice_and_the_same_estimator_twice(two_runs):
-    with pytest.raises(ValueError, match="given more than once: .* of run compare-"):
+    with pytest.raises(ValueError, match=r"given more than once: .* of run compare-"):
         compare_runs([two_runs[0], two_runs[0]], "imm_ckf", "ckf_kinematic")
     with pytest.raises(ValueError, match="got 'imm_ckf' twice"):
         compare_runs(two_runs, "imm_ckf", "imm_ckf")
@@ -313,12 +314,12 @@ def test_a_batch_directory_stands_for_all_its_runs_and_a_run_inside_it_counts_as
     separate = compare_variants(pooled_summary(two_runs), seed=2)
     pd.testing.assert_frame_equal(pooled.table, separate.table)
     assert pooled.n_runs == 2
-    with pytest.raises(ValueError, match="given more than once: .* of run compare-"):
+    with pytest.raises(ValueError, match=r"given more than once: .* of run compare-"):
         pooled_summary([batch, two_runs[1]])
 
 
 def test_run_compare_writes_csv_markdown_and_figures_to_out(two_runs, tmp_path):
-    result, written = run_compare(two_runs, metrics=("rmse", "p95_abs_error"), out_dir=tmp_path, seed=3)
+    _result, written = run_compare(two_runs, metrics=("rmse", "p95_abs_error"), out_dir=tmp_path, seed=3)
     names = [p.name for p in written]
     assert names == ["comparison.csv", "comparison.md", "comparison_slope_rmse.png",
                      "comparison_slope_p95_abs_error.png", "comparison_mass_rmse.png",
@@ -364,7 +365,8 @@ def test_a_replay_pairs_its_new_variants_with_the_recorded_ones_on_the_same_truc
     recorded = load_summary(two_runs[0])
     assert c.result.n_trucks_ == recorded["truck_id"].nunique() == 4
     assert set(c.pairs["run_id"]) == set(recorded["run_id"])
-    same_name = replay_run(two_runs[0], [VariantSpec("ckf_kinematic", "ckf_kinematic", {"process_noise": [0.95, 1e-3]})],
+    same_name = replay_run(two_runs[0],
+                           [VariantSpec("ckf_kinematic", "ckf_kinematic", {"process_noise": [0.95, 1e-3]})],
                            tmp_path / "renamed_not").out_dir
-    with pytest.raises(ValueError, match="ckf_kinematic of run compare-.*kept a recorded variant's name"):
+    with pytest.raises(ValueError, match=r"ckf_kinematic of run compare-.*kept a recorded variant's name"):
         pooled_summary([two_runs[0], same_name])

@@ -49,7 +49,7 @@ def test_trace_is_the_recorded_truck_in_time_since_departure(tiny_run):
     np.testing.assert_allclose(trace[ELAPSED].to_numpy(), raw["t_s"].to_numpy() - raw["t_s"].min())
     with pytest.raises(ValueError, match="no steps of truck 'truck_999'"):
         truck_trace(tiny_run, "truck_999", ["true.slope_rad"])
-    with pytest.raises(ValueError, match="step column.*nope.slope_rad not recorded"):
+    with pytest.raises(ValueError, match=r"step column.*nope\.slope_rad not recorded"):
         truck_trace(tiny_run, truck_id, ["nope.slope_rad"])
 
 

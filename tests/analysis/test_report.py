@@ -161,8 +161,8 @@ def test_the_convergence_column_and_its_text_follow_the_runs_tolerance_and_windo
     scoring = read_experiment(tiny_run)["scoring"]
     default = (report_dir[0] / "report.md").read_text()
     tolerance_pct, window_s = 100 * scoring["converged_tolerance"], scoring["converged_window_s"]
-    assert f"`converged_{tolerance_pct:g}%` = share of trucks whose mass error stayed within {tolerance_pct:g} % over " \
-           f"their last {window_s:g} s" in default
+    assert (f"`converged_{tolerance_pct:g}%` = share of trucks whose mass error stayed within {tolerance_pct:g} % "
+            f"over their last {window_s:g} s") in default
     copy = tmp_path / "run"
     shutil.copytree(tiny_run, copy, ignore=shutil.ignore_patterns(CHECKPOINT_DIR, "maps"))
     meta = read_experiment(copy)

@@ -28,7 +28,8 @@ def test_accuracy_table_matches_numpy_leaving_nan_errors_out():
     for label, group in frame.groupby("bin"):
         e = group["s1.slope_error"].to_numpy()
         e = e[np.isfinite(e)]
-        assert table.loc[label, "n_samples"] == len(group) and table.loc[label, "n_trucks"] == group["truck_id"].nunique()
+        assert table.loc[label, "n_samples"] == len(group)
+        assert table.loc[label, "n_trucks"] == group["truck_id"].nunique()
         assert table.loc[label, "s1.slope_rmse_deg"] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-12)
         assert table.loc[label, "s1.slope_bias_deg"] == pytest.approx(np.mean(e), rel=1e-12)
         assert table.loc[label, "m1.mass_rmse_pct"] == pytest.approx(np.sqrt(np.mean(group["m1.mass_error"] ** 2)))

@@ -1,4 +1,4 @@
-"""analysis.metrics.scores and the per-truck condition scores: closed forms on hand-built samples, a tiny real run, the CLI.
+"""analysis.metrics.scores and the per-truck condition scores: closed forms on hand-built samples, a tiny run, the CLI.
 
 Hand-built: truck u drives 20 straight samples with slope error +0.5° and
 20 turning samples with a ramp error 0.1°·k (k = 0…19), so in turns
@@ -116,7 +116,7 @@ def test_fleet_scores_average_trucks_with_enough_samples_per_label(hand_scores):
 @pytest.fixture(scope="module")
 def tiny_scores(tiny_run, tmp_path_factory):
     out = tmp_path_factory.mktemp("scores")
-    return write_scores(tiny_run, out, seed=3) + (out,)
+    return (*write_scores(tiny_run, out, seed=3), out)
 
 
 def test_write_scores_writes_every_file_atomically_and_they_hold_the_tables(tiny_scores):
@@ -174,7 +174,7 @@ def test_each_family_partitions_every_trucks_samples(tiny_run, tiny_scores):
 
 def test_same_seed_same_files_another_seed_other_intervals(tiny_run, tiny_scores, tmp_path):
     scores, _paths, out = tiny_scores
-    again, _ = write_scores(tiny_run, tmp_path / "a", seed=3)
+    _again, _ = write_scores(tiny_run, tmp_path / "a", seed=3)
     assert (tmp_path / "a" / "fleet_scores.csv").read_bytes() == (out / "fleet_scores.csv").read_bytes()
     other, _ = write_scores(tiny_run, tmp_path / "b", seed=4)
     pd.testing.assert_series_equal(other.fleet["rmse"], scores.fleet["rmse"])

@@ -145,8 +145,10 @@ def test_grouped_accuracy_matches_numpy_per_group():
             e = group[f"{variant}.{quantity}_error"].to_numpy()
             assert table.loc[route, f"{variant}.{quantity}_rmse_{unit}"] == pytest.approx(np.sqrt(np.mean(e**2)))
             assert table.loc[route, f"{variant}.{quantity}_bias_{unit}"] == pytest.approx(np.mean(e))
-            per_truck = [np.percentile(np.abs(g), 95) for _, g in group.groupby("truck_id")[f"{variant}.{quantity}_error"]]
-            assert table.loc[route, f"{variant}.{quantity}_median_truck_p95_{unit}"] == pytest.approx(np.median(per_truck))
+            per_truck = [np.percentile(np.abs(g), 95)
+                         for _, g in group.groupby("truck_id")[f"{variant}.{quantity}_error"]]
+            assert (table.loc[route, f"{variant}.{quantity}_median_truck_p95_{unit}"]
+                    == pytest.approx(np.median(per_truck)))
         assert table.loc[route, "n_trucks"] == group["truck_id"].nunique()
 
 
@@ -166,7 +168,7 @@ def test_segments_match_numpy_and_their_weighted_rmse_squared_is_the_pooled_one(
         pooled = mapped.loc[mapped["route"] == route, "m1.mass_error"].to_numpy()
         weighted = np.sum(group["n_samples"] * group["m1.mass_rmse_pct"] ** 2)
         assert weighted == pytest.approx(pooled.size * np.mean(pooled**2), rel=1e-10)
-    with pytest.raises(ValueError, match="segment length_m = 0.0 must be > 0"):
+    with pytest.raises(ValueError, match=r"segment length_m = 0\.0 must be > 0"):
         SegmentAccuracy(_edges(), VARIANTS, 0.0)
 
 
@@ -243,5 +245,5 @@ def test_quantiles_over_trucks_of_each_trucks_bin_mean_against_numpy():
         assert row[["q10", "q50", "q90"]].tolist() == pytest.approx(np.quantile(means, [0.1, 0.5, 0.9]), rel=1e-12)
     empty = quantiles_over_trucks([truck_bin_means(s[:0], value[:0], ids[:0], 100.0)], (0.1, 0.5, 0.9))
     assert empty.empty and list(empty.columns) == ["bin", "n_samples", "n_trucks", "q10", "q50", "q90"]
-    with pytest.raises(ValueError, match="segment length_m = -1.0 must be > 0"):
+    with pytest.raises(ValueError, match=r"segment length_m = -1\.0 must be > 0"):
         truck_bin_means(s, value, ids, -1.0)

@@ -90,8 +90,10 @@ def test_rls_mf_converges_to_the_mass_and_tracks_a_grade_step():
     """Vahidi-style joint RLS: fast speed oscillation (period 4-6 s) excites 1/m; the grade steps 2 % -> 6 %."""
     masses = np.array([6000.0, 9000.0, 15000.0, 30000.0])
     phase = 0.7 * np.arange(4)
-    log = synthesize(paper_truck(4, masses), 300.0, 0.1, speed=lambda t: 12.0 + phase + np.sin(2 * np.pi * t / (4 + phase)),
-                     slope=lambda t: 0.02 + 0.04 * (t >= 150.0) + 0.0 * phase, curvature=lambda t: 0.0 * t + 0.0 * phase,
+    log = synthesize(paper_truck(4, masses), 300.0, 0.1,
+                     speed=lambda t: 12.0 + phase + np.sin(2 * np.pi * t / (4 + phase)),
+                     slope=lambda t: 0.02 + 0.04 * (t >= 150.0) + 0.0 * phase,
+                     curvature=lambda t: 0.0 * t + 0.0 * phase,
                      speed_noise_std=0.02, accel_noise_std=0.03, torque_noise_rel=0.015, seed=1)
     out = _run("rls_mf", log)
     t = np.arange(log.n_steps) * 0.1

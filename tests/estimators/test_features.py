@@ -58,7 +58,7 @@ def test_a_feature_is_computed_once_and_the_difference_needs_a_previous_speed():
     assert features.regression_force_N is features.regression_force_N
     assert features.motion_gate(3.0, True, True) is features.motion_gate(3.0, True, True)
     with pytest.raises(ValueError, match="previous_speed_mps"):
-        features.speed_rate_mps2
+        _ = features.speed_rate_mps2
 
 
 def test_the_bank_computes_the_tractive_force_once_per_step(monkeypatch):
@@ -87,7 +87,8 @@ def _messy_frames(log):
 
 def test_a_bank_gives_every_variant_what_it_computes_alone():
     log = coupled_log(n=4, duration_s=40.0, seed=2)
-    variants = default_variants() + [
+    variants = [
+        *default_variants(),
         VariantSpec("mffrls_sign", "mffrls", {"require_sign_agreement": True, "min_speed_mps": 5.0}),
         VariantSpec("ckf_dynamic_true", "ckf_dynamic", mass_source=TRUE_MASS),
         VariantSpec("imm_offset_mass", "imm_ckf", mass_source="mffrls_offset"),

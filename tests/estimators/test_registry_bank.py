@@ -28,8 +28,8 @@ def test_bank_validation_names_duplicates_and_mass_sources():
 
 
 def test_default_bank_runs_every_estimator_and_two_variants_differ(small_log):
-    variants = default_variants() + [VariantSpec("mffrls_fast", "mffrls", {"forgetting": 0.99}),
-                                     VariantSpec("imm_true", "imm_ckf", mass_source="true")]
+    variants = [*default_variants(), VariantSpec("mffrls_fast", "mffrls", {"forgetting": 0.99}),
+                VariantSpec("imm_true", "imm_ckf", mass_source="true")]
     assert {v.kind for v in variants} == set(REGISTRY)
     bank = EstimatorBank(variants).bind(small_log.vehicle)
     for frame in small_log.frames():

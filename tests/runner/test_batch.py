@@ -129,7 +129,7 @@ def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch, ca
             assert os.path.samefile(chunk, dataset_partition(out, "steps", item.name) / dataset_part_name(k))
     one = read_batch_steps(out, columns=["t_s"], runs=["tiny-seed2"])
     assert set(one[RUN_COLUMN]) == {"tiny-seed2"} and len(one) == len(read_steps(items[1].run_dir, columns=["t_s"]))
-    with pytest.raises(ValueError, match="no complete run 'tiny-seed9'.*tiny-seed1, tiny-seed2"):
+    with pytest.raises(ValueError, match=r"no complete run 'tiny-seed9'.*tiny-seed1, tiny-seed2"):
         read_batch_steps(out, runs=["tiny-seed9"])
     with pytest.raises(ValueError, match="no column 'mass'"):
         read_batch_steps(out, columns=["mass"])
@@ -142,7 +142,8 @@ def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch, ca
 
 def test_a_failing_run_is_recorded_and_the_others_complete(tiny_file, pool, tmp_path, capsys):
     experiment = tmp_path / "fails.toml"
-    experiment.write_text(TINY.replace("seed = [1, 2]", 'seed = [1]\n"run.sumo_options" = [[], ["--no-such-option", "1"]]'))
+    experiment.write_text(TINY.replace("seed = [1, 2]",
+                                       'seed = [1]\n"run.sumo_options" = [[], ["--no-such-option", "1"]]'))
     out = tmp_path / "out"
     assert main(["batch", str(experiment), "--out", str(out), "--workers", "2"]) == 1
     printed = capsys.readouterr().out
@@ -202,19 +203,19 @@ def test_a_dask_cluster_gives_the_same_summary_as_the_process_pool(pool_batch, t
 
 
 def test_a_dask_cluster_with_threaded_workers_is_refused():
-    with LocalCluster(n_workers=1, processes=False, threads_per_worker=2, dashboard_address=None) as cluster:
-        with pytest.raises(ValueError, match="several threads.*--nthreads 1"):
-            with dask_executor(cluster.scheduler_address):
-                pass
+    with (LocalCluster(n_workers=1, processes=False, threads_per_worker=2, dashboard_address=None) as cluster,
+          pytest.raises(ValueError, match=r"several threads.*--nthreads 1"),
+          dask_executor(cluster.scheduler_address)):
+        pass
 
 
 def test_a_scheduler_address_where_none_listens_is_a_one_line_error():
     with socket.socket() as probe:  # a port nothing listens on once the probe is closed
         probe.bind(("127.0.0.1", 0))
         address = f"tcp://127.0.0.1:{probe.getsockname()[1]}"
-    with pytest.raises(ValueError, match=f"--scheduler {address}: no Dask scheduler answers there"):
-        with dask_executor(address, connect_timeout_s=2.0):
-            pass
+    with (pytest.raises(ValueError, match=f"--scheduler {address}: no Dask scheduler answers there"),
+          dask_executor(address, connect_timeout_s=2.0)):
+        pass
 
 
 def test_a_terminated_batch_keeps_its_complete_runs_and_resumes(pool, tmp_path):

@@ -210,7 +210,8 @@ def test_missing_experiment_file_exits_2_naming_it(tmp_path, capsys):
 
 
 def test_fleet_larger_than_the_slot_capacity_exits_2_naming_capacity_and_not_complete(tmp_path, capsys):
-    experiment = _write(tmp_path / "cap.toml", "seed = 3\n[run]\nduration_s = 30.0\ncapacity = 1\n[fleet]\nn_trucks = 4\n")
+    experiment = _write(tmp_path / "cap.toml",
+                        "seed = 3\n[run]\nduration_s = 30.0\ncapacity = 1\n[fleet]\nn_trucks = 4\n")
     out = tmp_path / "run"
     assert main(["run", str(experiment), "--out", str(out), "--quiet"]) == EXIT_BAD_INPUT
     error = capsys.readouterr().err

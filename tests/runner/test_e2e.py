@@ -102,7 +102,7 @@ def _chunk_files(run_dir: Path) -> list[Path]:
 
 
 def test_manifest_lists_every_chunk_and_says_complete(base, base_steps):
-    experiment, run_dir = base
+    _experiment, run_dir = base
     manifest = read_manifest(run_dir)
     assert manifest["status"] == "complete"
     assert manifest["chunks"] == [p.name for p in _chunk_files(run_dir)]
@@ -117,7 +117,7 @@ def test_run_json_reports_a_complete_run(base, base_steps):
     run = read_run_record(run_dir)
     assert run["status"] == "complete" and run["interrupted_by"] is None
     assert run["run_id"] == experiment.run_id
-    assert run["steps_done"] == int(round(DURATION_S / STEP_S))
+    assert run["steps_done"] == round(DURATION_S / STEP_S)
     assert run["simulated_s"] == pytest.approx(DURATION_S)
     assert run["truck_steps"] == len(base_steps)  # record_every = 1: every truck-step is a row
     assert set(run["sumo_trouble"]) >= {"teleports", "emergency_stops", "collisions", "removed_early"}
@@ -133,7 +133,7 @@ def test_experiment_json_keeps_the_document_and_the_run_id(base):
 
 
 def test_truck_table_has_one_row_per_truck_with_true_mass(base):
-    experiment, run_dir = base
+    _experiment, run_dir = base
     trucks = read_trucks(run_dir)
     assert len(trucks) == N_TRUCKS and trucks["truck_id"].is_unique
     for row in trucks.itertuples():
@@ -173,7 +173,7 @@ def test_step_schema_has_every_documented_column_with_its_dtype(base):
 
 
 def test_every_chunk_has_the_same_schema(base):
-    experiment, run_dir = base
+    _experiment, run_dir = base
     schemas = [pq.read_schema(p) for p in _chunk_files(run_dir)]
     assert all(s.names == schemas[0].names for s in schemas)
     assert all(s.types == schemas[0].types for s in schemas)
@@ -197,14 +197,14 @@ def test_one_row_per_truck_and_step_on_the_road(base, base_steps):
 
 
 def test_true_mass_column_is_each_trucks_mass(base, base_steps):
-    experiment, run_dir = base
+    _experiment, run_dir = base
     trucks = read_trucks(run_dir).set_index("truck_id")
     expected = trucks.loc[base_steps["truck_id"].astype(str), "mass_true_kg"].to_numpy()
     np.testing.assert_array_equal(base_steps[true_column("mass_kg")].to_numpy(), expected)
 
 
 def test_torque_outlier_flags_mark_the_rows_where_the_sensor_jumps_by_the_magnitude(base, base_steps):
-    experiment, run_dir = base
+    experiment, _run_dir = base
     spec = next(s for s in experiment.faults if s.kind == "outlier" and s.signal == "engine_torque_Nm")
     flagged = base_steps[fault_column(spec.label)].to_numpy()
     assert flagged.any()  # the paper's cases hit a seeded half of the fleet within 2 minutes
@@ -275,7 +275,7 @@ def test_summary_has_the_issue_columns_and_one_row_per_truck_estimator_quantity(
 
 @pytest.mark.parametrize("quantity", ["mass", "slope"])
 def test_summary_metrics_match_a_numpy_recomputation_from_the_steps(base, base_steps, quantity):
-    experiment, run_dir = base
+    _experiment, run_dir = base
     summary = load_summary(run_dir)
     variant = "mffrls" if quantity == "mass" else "imm_ckf"
     estimate, truth, scale = {
@@ -296,7 +296,7 @@ def test_summary_metrics_match_a_numpy_recomputation_from_the_steps(base, base_s
 
 
 def test_summarize_run_rebuilds_the_written_summary(base):
-    experiment, run_dir = base
+    _experiment, run_dir = base
     pd.testing.assert_frame_equal(summarize_run(run_dir), load_summary(run_dir))
 
 
@@ -345,7 +345,7 @@ def test_record_every_k_keeps_every_kth_step_and_k_times_fewer_rows(runs, base_s
 
 def test_sumo_trouble_per_truck_in_run_json_reaches_the_summary(base, tmp_path):
     """The small run has no SUMO trouble, so plant some in a copy of its run.json and re-score."""
-    experiment, run_dir = base
+    _experiment, run_dir = base
     planted = tmp_path / "run"
     shutil.copytree(run_dir, planted)
     record = read_run_record(planted)

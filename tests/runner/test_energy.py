@@ -86,7 +86,7 @@ def test_sumo_follows_the_plant_speed_and_sees_the_grade(climb_run):
 
 
 def test_plant_wheel_power_matches_sumo_energy_model_within_2_percent(climb_run):
-    p_plant, consumption, v_plant, _, _, shifting, rotating = climb_run
+    p_plant, consumption, _v_plant, _, _, _shifting, rotating = climb_run
     p_sumo = wheel_power_from_sumo_W(consumption) + rotating
     driving = np.abs(p_sumo) > 20e3
     assert driving.sum() > 1000

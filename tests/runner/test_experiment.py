@@ -131,13 +131,14 @@ def test_invalid_values_are_rejected_naming_key_and_value(doc, parts):
 
 
 def test_missing_experiment_file_raises_file_not_found_naming_it(tmp_path):
-    with pytest.raises(FileNotFoundError, match="absent.toml"):
+    with pytest.raises(FileNotFoundError, match=r"absent\.toml"):
         load_experiment(tmp_path / "absent.toml")
 
 
 def test_config_hash_follows_what_runs_not_how_it_is_spelled():
     implicit = parse_experiment({"name": "x"}, "a.toml", Path.cwd())
-    explicit = parse_experiment({"name": "x", "run": {"rows_per_chunk": RunConfig().rows_per_chunk}}, "b.toml", Path.cwd())
+    explicit = parse_experiment({"name": "x", "run": {"rows_per_chunk": RunConfig().rows_per_chunk}}, "b.toml",
+                                Path.cwd())
     longer = parse_experiment({"name": "x", "run": {"duration_s": 1300.0}}, "a.toml", Path.cwd())
     assert implicit.run_id != explicit.run_id  # the document differs ...
     assert implicit.config_hash == explicit.config_hash  # ... what runs does not

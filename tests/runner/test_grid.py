@@ -70,7 +70,8 @@ def test_names_are_unique_deterministic_and_do_not_depend_on_the_position_in_the
 
 
 def test_axes_ending_alike_are_named_by_their_whole_key_and_long_values_are_shortened():
-    axes = {"sensors.accel_noise_mps2": [0.03], "run.sumo_options": [["--time-to-teleport", "-1", "--step-method.ballistic", "true"]],
+    axes = {"sensors.accel_noise_mps2": [0.03],
+            "run.sumo_options": [["--time-to-teleport", "-1", "--step-method.ballistic", "true"]],
             "estimators.imm_fast.params.gate": [[0.0, 9.21]], "estimators.mffrls.params.gate": [[1.0, 2.0]]}
     doc = _grid(axes, estimators=[{"name": "mffrls", "kind": "imm_ckf", "mass_source": "true"},
                                   {"name": "imm_fast", "kind": "imm_ckf", "mass_source": "true"}])
@@ -158,7 +159,8 @@ def test_unquoted_dotted_keys_and_grid_sub_tables_are_the_same_axes_as_quoted_ke
     unquoted = tmp_path / "unquoted.toml"
     unquoted.write_text('name = "g"\n[grid]\nfleet.n_trucks = [2, 4]\nsensors.wheel_speed_noise_mps = [0.02, 0.05]\n')
     sub_tables = tmp_path / "sub_tables.toml"
-    sub_tables.write_text('name = "g"\n[grid.fleet]\nn_trucks = [2, 4]\n[grid.sensors]\nwheel_speed_noise_mps = [0.02, 0.05]\n')
+    sub_tables.write_text('name = "g"\n[grid.fleet]\nn_trucks = [2, 4]\n'
+                          '[grid.sensors]\nwheel_speed_noise_mps = [0.02, 0.05]\n')
     expected = [(p.grid_point, p.config_hash) for p in load_grid(quoted)]
     assert len(expected) == 4
     assert [(p.grid_point, p.config_hash) for p in load_grid(unquoted)] == expected

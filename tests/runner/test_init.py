@@ -59,7 +59,7 @@ def test_every_key_of_every_table_is_in_the_file_with_a_comment(written):
 
 def test_uncommenting_every_default_changes_nothing(written):
     text = written.read_text()
-    head, grid = text.split("# [grid]")
+    head, _grid = text.split("# [grid]")
     uncommented = "\n".join(_DEFAULT_LINE.sub(r"\1", line) for line in head.splitlines())
     assert uncommented != head.rstrip("\n")
     doc = tomllib.loads(uncommented)

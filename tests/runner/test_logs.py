@@ -71,5 +71,5 @@ def test_read_table_by_suffix(tmp_path):
     (tmp_path / "log.xlsx").write_text("x")
     with pytest.raises(LogError, match=r"log\.xlsx: unknown file type '\.xlsx' \(use \.csv or \.parquet\)"):
         read_table(tmp_path / "log.xlsx")
-    with pytest.raises(FileNotFoundError, match="absent.csv"):
+    with pytest.raises(FileNotFoundError, match=r"absent\.csv"):
         read_table(tmp_path / "absent.csv")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 import pytest
 
@@ -54,7 +56,7 @@ def test_later_trips_draw_their_own_loads_and_empty_backhauls():
 class CountingBank(EstimatorBank):
     """Records which slots started another trip and which were reset."""
 
-    calls: list = []
+    calls: ClassVar[list] = []
 
     def reset(self, slots):
         CountingBank.calls.append(("reset", tuple(int(s) for s in slots)))

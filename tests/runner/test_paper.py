@@ -41,7 +41,8 @@ def _outliers_and_bursts(experiment):
 @pytest.mark.parametrize("path", experiment_paths(), ids=lambda p: p.stem)
 def test_experiment_files_hold_the_paper_conditions(path):
     experiment = load_experiment(path)
-    case, sensors = next((c, s) for c in PAPER_CASES for s in SENSOR_SETTINGS if experiment_name(c.case, s) == path.stem)
+    case, sensors = next((c, s) for c in PAPER_CASES for s in SENSOR_SETTINGS
+                         if experiment_name(c.case, s) == path.stem)
     assert experiment.name == path.stem
     # The paper's truck (Table 1: 6000 kg, r_e 0.6 m, eta 0.92, rho 1.206, A*Cd = 7 * 0.8) and loads.
     assert experiment.fleet.class_shares == (("rigid_6t", 1.0),)
@@ -56,7 +57,8 @@ def test_experiment_files_hold_the_paper_conditions(path):
     assert all(f.times_s == (28.0, 57.0) and f.share == 1.0 and not f.truck_ids for f in outliers.values())
     # Noise bursts 32-37 s and 90-95 s in the slope tests only (section 5.2.2).
     if case.quantity == "slope":
-        assert [(b.signal, b.times_s, b.duration_s, b.share) for b in bursts] == [("accel_long_mps2", (32.0, 90.0), 5.0, 1.0)]
+        assert ([(b.signal, b.times_s, b.duration_s, b.share) for b in bursts]
+                == [("accel_long_mps2", (32.0, 90.0), 5.0, 1.0)])
     else:
         assert bursts == []
     # Sensors: the defaults, or near-perfect (no bias, scale error, latency, resolution or pitch).
@@ -145,7 +147,7 @@ def test_slope_table_ratios_of_imm_against_single_filters():
 def test_two_trucks_with_one_load_are_refused():
     summary = _synthetic_summary("mass_normal", "mass", {("paperlike", 0.0, "ffrls"): 1.0})
     summary = pd.concat([summary, summary.assign(truck_id="truck_009")])
-    with pytest.raises(ValueError, match="several trucks with load_kg = 0.0"):
+    with pytest.raises(ValueError, match=r"several trucks with load_kg = 0\.0"):
         case_table(summary, CASES["mass_normal"])
 
 

@@ -225,7 +225,7 @@ def test_sync_speed_adopts_sumo_and_counts_corrections():
 
 def test_bad_truck_class_is_rejected_with_its_name():
     bad = dataclasses.replace(RIGID_6T, name="bad", engine_torque_curve=((1000.0, 500.0), (900.0, 600.0)))
-    with pytest.raises(ValueError, match="bad.*engine_torque_curve"):
+    with pytest.raises(ValueError, match=r"bad.*engine_torque_curve"):
         make_plant([bad], [0.0], [0.0])
     with pytest.raises(ValueError, match="load_kg"):
         make_plant([RIGID_6T], [-5.0], [0.0])

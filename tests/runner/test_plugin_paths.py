@@ -140,7 +140,8 @@ def test_the_kinds_listing_shows_the_users_estimator_of_the_file(workdir, capsys
 
 @pytest.mark.parametrize("kind,message", [
     ("user_plugin.smoothd:SmoothedSlope", "kind 'user_plugin.smoothd:SmoothedSlope': module 'user_plugin.smoothd' "
-                                          "does not import (ModuleNotFoundError: No module named 'user_plugin.smoothd')"),
+                                          "does not import "
+                                          "(ModuleNotFoundError: No module named 'user_plugin.smoothd')"),
     ("user_plugin.smoothed:GRAVITY", "kind 'user_plugin.smoothed:GRAVITY': 9.80665 is not an estimator class "
                                      "(a subclass of estimators.base.Estimator)"),
     ("raising_cli_kind", "kind 'raising_cli_kind': entry point user_plugin.raising:Filter (raising-cli) of group "

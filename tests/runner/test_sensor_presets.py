@@ -22,7 +22,7 @@ STANDARD = ("engine_torque_Nm", "engine_speed_rpm", "gear_ratio", "wheel_speed_m
 CAN = ("engine_torque_Nm", "engine_speed_rpm", "gear_ratio", "wheel_speed_mps")
 #: The channels each preset promises.
 PROMISED = {"standard": STANDARD, "can_only": CAN, "perfect": STANDARD, "paperlike": STANDARD,
-            "premium": STANDARD + ("lat_accel_mps2", "gnss_speed_mps", "gnss_altitude_m")}
+            "premium": (*STANDARD, "lat_accel_mps2", "gnss_speed_mps", "gnss_altitude_m")}
 
 
 def drive(config: SensorConfig, n: int = 4, steps: int = 50, seed: int = 3, radius: float = 200.0):

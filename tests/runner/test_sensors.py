@@ -76,7 +76,7 @@ def test_accelerometer_reads_g_sin_beta_at_standstill_on_a_grade_even_with_chass
 def test_chassis_pitch_adds_g_times_pitch_under_acceleration():
     config = dataclasses.replace(SensorConfig.perfect(), chassis_pitch=True)
     rig = Rig(config, 1, trucks=[RIGID_6T], speed=5.0)
-    plant, lateral, frame = rig.step(np.full(1, 5.0 + 0.1), np.zeros(1), np.zeros(1))
+    plant, _lateral, frame = rig.step(np.full(1, 5.0 + 0.1), np.zeros(1), np.zeros(1))
     theta = RIGID_6T.pitch_stiffness_rad_per_mps2 * plant.accel_mps2[0]
     assert frame.accel_long_mps2[0] == pytest.approx(plant.accel_mps2[0] * math.cos(theta) + GRAVITY * math.sin(theta))
 
@@ -163,7 +163,7 @@ def test_torque_gain_bias_is_clipped():
 def test_resolutions_quantise_the_readings():
     rig = Rig(SensorConfig(), 20)
     for _ in range(30):
-        plant, _, frame = rig.step(rig.plant.speed_mps_ + 0.05, np.full(20, 0.02), np.zeros(20))
+        _plant, _, frame = rig.step(rig.plant.speed_mps_ + 0.05, np.full(20, 0.02), np.zeros(20))
     t_ref = np.array([max(t for _, t in truck.engine_torque_curve) for truck in rig.trucks])
     steps = frame.engine_torque_Nm / (0.01 * t_ref)
     np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)

@@ -88,7 +88,7 @@ def test_traction_force_instead_of_torque_gives_the_same_estimates(run_dir, expo
 
 
 def _synthetic(times: np.ndarray, vehicle: dict) -> pd.DataFrame:
-    """A truck accelerating at 0.5 m/s² from 4 m/s up a constant 3 % slope (angle), perfect sensors, traction at the wheels."""
+    """A truck accelerating at 0.5 m/s² from 4 m/s up a constant 3 % slope (angle); perfect sensors, wheel traction."""
     speed = 4.0 + 0.5 * times
     accel = 0.5 + GRAVITY * np.sin(GRADE_RAD)  # accelerometer: v̇ + g·sin β
     drag = 0.5 * vehicle["air_density_kgpm3"] * vehicle["drag_area_m2"] * speed**2
@@ -191,7 +191,8 @@ def test_initial_mass_from_the_vehicle_file_is_the_starting_guess(vehicle_toml, 
     (lambda log: log.assign(mass_ref_kg=log["mass_ref_kg"] / 1000), r"looks like tonnes"),
     (lambda log: log.iloc[[0, 2, 1, 3, 4]], r"'time_s' is not strictly increasing at row 2 \(\d+\.\d+ after"),
     (lambda log: log.assign(time_s=np.r_[log["time_s"].iloc[:3], np.nan, log["time_s"].iloc[4:]]), r"'time_s' row 3"),
-    (lambda log: log.assign(speed_mps=["12x", *log["speed_mps"].iloc[1:]]), r"'speed_mps' row 0: '12x' is not a number"),
+    (lambda log: log.assign(speed_mps=["12x", *log["speed_mps"].iloc[1:]]),
+     r"'speed_mps' row 0: '12x' is not a number"),
     (lambda log: log.assign(brake=[7, *log["brake"].iloc[1:]]), r"'brake' row 0: 7 is not 0/1"),
     (lambda log: log.iloc[:1], r"single row"),
 ])
@@ -237,10 +238,12 @@ def test_cli_errors_exit_2_with_the_message(exported, tmp_path, capsys):
     log_path, vehicle_path = exported
     bad_vehicle = tmp_path / "veh.toml"
     bad_vehicle.write_text("initial_mass_kg = 1000.0\n")  # below mffrls's mass bounds
-    assert main(["estimate", str(log_path), "--vehicle", str(bad_vehicle), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    assert (main(["estimate", str(log_path), "--vehicle", str(bad_vehicle), "--out", str(tmp_path / "o")])
+            == EXIT_BAD_INPUT)
     assert "initial_mass_kg = 1000.0 does not suit estimator 'ffrls'" in capsys.readouterr().err
     absent = tmp_path / "absent.csv"
-    assert main(["estimate", str(absent), "--vehicle", str(vehicle_path), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    assert (main(["estimate", str(absent), "--vehicle", str(vehicle_path), "--out", str(tmp_path / "o")])
+            == EXIT_BAD_INPUT)
     assert str(absent) in capsys.readouterr().err
 
 

@@ -60,7 +60,9 @@ def test_a_binary_file_given_as_a_csv_log_names_the_first_binary_byte(content, m
     path = tmp_path / "log.csv"
     path.write_bytes(content)
     assert content[int(message.split("byte ")[1].split(":")[0])] == int(message.split("0x")[1][:2], 16)
-    assert pytest.raises(LogError, read_table, path).match(message)
+    with pytest.raises(LogError) as refused:
+        read_table(path)
+    assert refused.match(message)
     _refused(path, vehicle, capsys)
 
 

@@ -73,7 +73,8 @@ def test_curvature_is_continuous_through_clothoids():
 
 def test_serpentine_turns_alternately_with_legs():
     pieces = element_pieces(
-        [{"type": "serpentine", "radius_m": 40, "angle_deg": 137, "count": 3, "turn": "left", "transition_m": 30, "leg_m": 100}],
+        [{"type": "serpentine", "radius_m": 40, "angle_deg": 137, "count": 3, "turn": "left", "transition_m": 30,
+          "leg_m": 100}],
         "test",
     )
     arcs = [p for p in pieces if p.kind == "arc"]
@@ -94,7 +95,8 @@ def test_serpentine_turns_alternately_with_legs():
         ({"type": "spiral", "length_m": 10}, "unknown element type 'spiral'"),
         ({"type": "straight", "length_m": -5}, "'length_m' = -5"),
         ({"type": "straight", "length": 5}, "unknown key 'length'"),
-        ({"type": "serpentine", "radius_m": 11, "angle_deg": 120, "count": 2, "turn": "left", "transition_m": 20}, "11"),
+        ({"type": "serpentine", "radius_m": 11, "angle_deg": 120, "count": 2, "turn": "left", "transition_m": 20},
+         "11"),
     ],
 )
 def test_bad_elements_name_field_and_value(element, message):

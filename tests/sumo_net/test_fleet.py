@@ -85,16 +85,18 @@ def test_read_fleet_names_file_and_vtype_on_bad_params(tmp_path):
     path = write_routes(entries, {r: ["e"] for r in ROUTES}, set(), 1, tmp_path / "f.rou.xml")
     text = path.read_text()
     broken = tmp_path / "broken.rou.xml"
-    broken.write_text(text.replace(f'key="massgrade.wheel_radius_m" value="{RIGID_6T.wheel_radius_m!r}"', 'key="massgrade.wheel_radius_m" value="big"', 1))
+    broken.write_text(text.replace(f'key="massgrade.wheel_radius_m" value="{RIGID_6T.wheel_radius_m!r}"',
+                                   'key="massgrade.wheel_radius_m" value="big"', 1))
     with pytest.raises(ValueError, match=r"broken.rou.xml: vType 'vt_truck_00\d'.*wheel_radius_m"):
         read_fleet(broken)
     missing = tmp_path / "missing.rou.xml"
     missing.write_text(text.replace('<param key="massgrade.final_drive"', '<param key="other"', 1))
-    with pytest.raises(ValueError, match="missing.rou.xml: vType 'vt_truck_00.': missing vType param 'massgrade.final_drive'"):
+    with pytest.raises(ValueError,
+                       match=r"missing\.rou\.xml: vType 'vt_truck_00.': missing vType param 'massgrade\.final_drive'"):
         read_fleet(missing)
     heavy = tmp_path / "heavy.rou.xml"
     heavy.write_text(text.replace(f'mass="{entries[0].mass_kg!r}"', 'mass="99999.0"', 1))
-    with pytest.raises(ValueError, match="heavy.rou.xml: vType .* 'mass' = 99999.0 differs"):
+    with pytest.raises(ValueError, match=r"heavy\.rou\.xml: vType .* 'mass' = 99999\.0 differs"):
         read_fleet(heavy)
-    with pytest.raises(FileNotFoundError, match="none.rou.xml"):
+    with pytest.raises(FileNotFoundError, match=r"none\.rou\.xml"):
         read_fleet(tmp_path / "none.rou.xml")

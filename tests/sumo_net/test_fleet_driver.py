@@ -70,7 +70,7 @@ def test_driver_is_optional_and_validated():
     ],
 )
 def test_bad_driver_names_source_key_and_value(driver, message):
-    with pytest.raises(ValueError, match="exp.toml: \\[fleet\\]") as err:
+    with pytest.raises(ValueError, match=r"exp\.toml: \[fleet\]") as err:
         FleetSpec.validate({"driver": driver}, "exp.toml: [fleet]")
     assert message in str(err.value)
 

@@ -1,5 +1,6 @@
 """The built default network: size, classes, sharing, loop, speed limits, 3D lanes on the design."""
 
+import itertools
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -63,7 +64,7 @@ def test_coupled_road_has_the_papers_straight_stretches(default_scenario, edges)
     t = (road["s_m"] - road["s_m"].iloc[0]).to_numpy() / speed.min()
     straight = np.abs(road["curvature_1pm"].to_numpy()) < 1e-9
     change = np.flatnonzero(np.diff(straight.astype(int))) + 1
-    intervals = [(t[a], t[b]) for a, b in zip(change[:-1], change[1:]) if straight[a] and t[b] - t[a] > 1.0]
+    intervals = [(t[a], t[b]) for a, b in itertools.pairwise(change) if straight[a] and t[b] - t[a] > 1.0]
     paper = [(25, 30), (50, 54), (76, 80), (100, 106)]
     assert np.array(intervals[:4]) == pytest.approx(np.array(paper), abs=1.5)
 

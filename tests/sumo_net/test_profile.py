@@ -32,7 +32,7 @@ def test_vertical_curve_is_the_parabola_tangent_to_both_grades():
 def test_end_elevation_is_sum_of_grade_times_tangent():
     grades, lengths = [0, 3, -2, 4, 0], [300, 800, 700, 600, 500]
     p = VerticalProfile(grades, lengths, [200] * 4, z0_m=50.0)
-    assert p.end_elevation_m == pytest.approx(50 + sum(g / 100 * l for g, l in zip(grades, lengths)))
+    assert p.end_elevation_m == pytest.approx(50 + sum(g / 100 * length for g, length in zip(grades, lengths)))
     assert p.elevation(np.array([p.length_m]))[0] == pytest.approx(p.end_elevation_m)
 
 

@@ -16,7 +16,7 @@ def test_same_seed_gives_identical_files(default_scenario, scenario_seed, tmp_pa
     first = default_scenario.net_file.parent
     names = sorted(p.name for p in first.iterdir())
     assert names == sorted(p.name for p in tmp_path.iterdir())
-    match, mismatch, errors = filecmp.cmpfiles(first, tmp_path, names, shallow=False)
+    _match, mismatch, errors = filecmp.cmpfiles(first, tmp_path, names, shallow=False)
     assert mismatch == [] and errors == []
     assert again.routes == default_scenario.routes
 

@@ -53,14 +53,14 @@ def test_unknown_route_class_is_rejected():
 
 
 def test_missing_spec_file_is_a_file_not_found_error(tmp_path):
-    with pytest.raises(FileNotFoundError, match="nope.toml"):
+    with pytest.raises(FileNotFoundError, match=r"nope\.toml"):
         build_scenario(tmp_path / "nope.toml", None, 0, tmp_path / "out")
 
 
 def test_invalid_toml_names_the_file(tmp_path):
     path = tmp_path / "broken.toml"
     path.write_text("name = [unclosed\n")
-    with pytest.raises(ValueError, match="broken.toml: not valid TOML"):
+    with pytest.raises(ValueError, match=r"broken\.toml: not valid TOML"):
         NetworkSpec.from_toml(path)
 
 
@@ -88,15 +88,18 @@ def test_bad_spec_values_name_key_and_value(mutate, message):
     "mutate, message",
     [
         # a loop that no longer closes
-        (lambda d: _road(d, "loop")["elements"][0].update(length_m=1450), "road 'loop': does not arrive at its 'to' node"),
+        (lambda d: _road(d, "loop")["elements"][0].update(length_m=1450),
+         "road 'loop': does not arrive at its 'to' node"),
         # a grade jump where a road leaves a node
         (lambda d: _road(d, "coupled")["grades_pct"].__setitem__(0, 2), "first grade 2 % differs from the grade 0 %"),
         # a road from an unknown node
         (lambda d: _road(d, "pass").update({"from": "atlantis"}), "'from' = 'atlantis' is neither"),
         # consecutive roads of a route that do not meet
-        (lambda d: d["routes"][3].update(roads=["access_a", "pass"]), "road 'access_a' ends at 'fork' but the next road 'pass'"),
+        (lambda d: d["routes"][3].update(roads=["access_a", "pass"]),
+         "road 'access_a' ends at 'fork' but the next road 'pass'"),
         # a profile longer than its road
-        (lambda d: _road(d, "access_a").update(tangents_m=[300, 400]), "'tangents_m' sum 700 m is not shorter than the road"),
+        (lambda d: _road(d, "access_a").update(tangents_m=[300, 400]),
+         "'tangents_m' sum 700 m is not shorter than the road"),
     ],
 )
 def test_inconsistent_layouts_are_rejected(mutate, message):

@@ -27,7 +27,8 @@ def drive(probe_scenario):
     try:
         for route in probe_scenario.routes:
             probe = f"probe_{route}"
-            libsumo.vehicletype.copy(f"vt_{next(e.truck_id for e in fleet.values() if e.route == route)}", f"vt_{probe}")
+            truck_id = next(e.truck_id for e in fleet.values() if e.route == route)
+            libsumo.vehicletype.copy(f"vt_{truck_id}", f"vt_{probe}")
             libsumo.vehicletype.setLength(f"vt_{probe}", 1.0)
             libsumo.vehicle.add(probe, route, typeID=f"vt_{probe}", depart="30")
         routes = {**{v: e.route for v, e in fleet.items()}, **{f"probe_{r}": r for r in probe_scenario.routes}}
@@ -39,7 +40,8 @@ def drive(probe_scenario):
                 continue
             route_index = lookup.route_index([routes[v] for v in ids])
             axis = lookup.axis_position(
-                route_index, [libsumo.vehicle.getRoadID(v) for v in ids], [libsumo.vehicle.getLanePosition(v) for v in ids]
+                route_index, [libsumo.vehicle.getRoadID(v) for v in ids],
+                [libsumo.vehicle.getLanePosition(v) for v in ids]
             )
             length = np.array([libsumo.vehicle.getLength(v) for v in ids])
             samples.append(

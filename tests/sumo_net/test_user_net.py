@@ -69,5 +69,5 @@ def test_bad_routes_and_missing_files(tmp_path):
         load_user_network(net, {"r": ["ab", "zz"]})
     with pytest.raises(ValueError, match="route 'r': edge 'bc' does not lead to edge 'ab'"):
         load_user_network(net, {"r": ["bc", "ab"]})
-    with pytest.raises(FileNotFoundError, match="missing.net.xml"):
+    with pytest.raises(FileNotFoundError, match=r"missing\.net\.xml"):
         load_user_network(tmp_path / "missing.net.xml", {"r": ["ab"]})
