@@ -284,8 +284,7 @@ def run_map(
     for route in chosen_routes:
         written += profiles.plot(route, truth[truth["route"] == route],
                                  edges.loc[edges["route"] == route, "s_start_m"].to_numpy(), out)
-    return MapResult(result_tables["edges.csv"], result_tables["route_edges.csv"], result_tables["segments.csv"],
-                     written)
+    return MapResult(*result_tables.values(), written)  # edges, route_edges, segments: the fields' order
 
 
 def write_maps(run_dir: str | Path, out_dir: str | Path | None = None, estimators: list[str] | None = None,

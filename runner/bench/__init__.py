@@ -1,1 +1,12 @@
-"""Benchmarks (make bench): estimators, the fleet loop, batch speed-up and peak memory."""
+"""Benchmarks (make bench): estimators, the fleet loop, batch speed-up and peak memory.
+
+:mod:`~runner.bench.batch`: speed-up of a batch on 2 worker processes against 1
+:mod:`~runner.bench.estimators`: truck-steps/s of every estimator against its per-truck reference
+:mod:`~runner.bench.loop`: truck-steps/s of the estimators and of the whole loop
+:mod:`~runner.bench.memory`: peak memory of a long, large run
+"""
+
+from runner.bench.loop import TRUCKS_PER_LOOP
+from runner.bench.memory import measure, memory_experiment
+
+__all__ = ["TRUCKS_PER_LOOP", "measure", "memory_experiment"]
