@@ -28,6 +28,7 @@ import numpy as np
 from estimators.base import Estimator
 from estimators.features import FrameFeatures, remember_wheel_speed
 from estimators.frame import Frame, VehicleParams
+from estimators.kernels import step_bank
 from estimators.registry import REGISTRY, check_params, create
 
 TRUE_MASS = "true"
@@ -127,12 +128,14 @@ class EstimatorBank:
     def step(self, frame: Frame) -> dict[str, dict[str, np.ndarray]]:
         """One frame through every variant: {variant name: {output: (N,) array}}."""
         features = FrameFeatures(frame, self.vehicle_, self.previous_speed_)
-        results: dict[str, dict[str, np.ndarray]] = {}
-        for name, est in self.estimators_.items():
-            source = self._mass_source[name]
-            mass = None
-            if est.needs_mass:
-                mass = self.vehicle_.mass_true_kg if source == TRUE_MASS else results.get(source, {}).get("mass_kg")
-            results[name] = est.step(frame, mass, features)
+        results = step_bank(self, frame, features)  # one kernel call per family; None on the numpy path
+        if results is None:
+            results = {}
+            for name, est in self.estimators_.items():
+                source = self._mass_source[name]
+                mass = None
+                if est.needs_mass:
+                    mass = self.vehicle_.mass_true_kg if source == TRUE_MASS else results.get(source, {}).get("mass_kg")
+                results[name] = est.step(frame, mass, features)
         remember_wheel_speed(self.previous_speed_, frame)
         return results

@@ -40,6 +40,7 @@ import numpy as np
 from estimators.base import Estimator, require
 from estimators.features import FrameFeatures
 from estimators.frame import Frame
+from estimators.kernels import step_alone
 from estimators.mass.supervision import MassSupervision, validate_regression, validated_mass_bounds
 
 
@@ -130,6 +131,9 @@ class FFRLS(_ForceRegression):
 
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
+        compiled = step_alone(self, frame, mass_kg, features)
+        if compiled is not None:
+            return compiled
         y, phi, present, accept = self._signals(frame, features)
         lam = self.forgetting
         with np.errstate(invalid="ignore"):

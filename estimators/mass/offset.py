@@ -61,6 +61,7 @@ import numpy as np
 from estimators.base import require
 from estimators.features import FrameFeatures
 from estimators.frame import Frame
+from estimators.kernels import step_alone
 from estimators.mass.ffrls import MFFRLS
 
 
@@ -150,6 +151,9 @@ class MFFRLSOffset(MFFRLS):
 
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
+        compiled = step_alone(self, frame, mass_kg, features)
+        if compiled is not None:
+            return compiled
         y, phi, present, accept = self._signals(frame, features)
         lam = self.forgetting
         prior_m, prior_c = self.prior_information_

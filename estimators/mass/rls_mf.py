@@ -18,6 +18,7 @@ import numpy as np
 from estimators.base import GRAVITY, Estimator, all_finite, require
 from estimators.features import FrameFeatures, remember_wheel_speed
 from estimators.frame import Frame
+from estimators.kernels import step_alone
 from estimators.mass.supervision import MassSupervision, validate_regression, validated_mass_bounds
 
 
@@ -116,6 +117,9 @@ class RLSMultipleForgetting(Estimator):
 
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
+        compiled = step_alone(self, frame, mass_kg, features)
+        if compiled is not None:
+            return compiled
         if features is None:
             features = FrameFeatures(frame, self.vehicle_, self.prev_speed_)
         y = features.speed_rate_mps2 + features.rolling_accel_mps2

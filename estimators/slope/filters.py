@@ -25,6 +25,7 @@ import numpy as np
 
 from estimators.features import FrameFeatures
 from estimators.frame import Frame
+from estimators.kernels import step_alone
 from estimators.slope.algebra import CUBATURE, LINEARISED, Algebra
 from estimators.slope.gate import PAPER_GATE
 from estimators.slope.gaussian import PAPER_MEASUREMENT_NOISE, PAPER_PROCESS_NOISE, GaussianSlopeEstimator
@@ -67,6 +68,9 @@ class SlopeFilter(GaussianSlopeEstimator):
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
         mass = self._checked_mass(self.model_, mass_kg)
+        compiled = step_alone(self, frame, mass, features)
+        if compiled is not None:
+            return compiled
         features = self._features(frame, features)
         z_speed, z_accel, present = self._measurements(features, self.v_)
         dt, R = frame.dt_s, self.measurement_noise

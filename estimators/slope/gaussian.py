@@ -126,8 +126,7 @@ class GaussianSlopeEstimator(Estimator):
 
     def _allocate_gaussian(self, shape: tuple[int, ...]) -> None:
         """``state_`` of shape (5, *shape) with its row views, two step buffers, and the gate and monitor."""
-        self.state_ = np.empty((5,) + shape)
-        self.v_, self.b_, self.P00_, self.P01_, self.P11_ = self.state_
+        self._bind_state(np.empty((5,) + shape))
         self._prior = np.empty_like(self.state_)
         self._posterior = np.empty_like(self.state_)
         self.prev_speed_ = np.empty(shape[-1])
@@ -135,11 +134,16 @@ class GaussianSlopeEstimator(Estimator):
         self.monitor_ = DivergenceMonitor(self.reset_after_s)
         self.monitor_.allocate(shape[-1])
 
+    def _bind_state(self, state: np.ndarray) -> None:
+        """Make ``state`` (5, ...) the filter's ``state_`` and bind the row views ``v_ … P11_`` to it."""
+        self.state_ = state
+        self.v_, self.b_, self.P00_, self.P01_, self.P11_ = state
+
     def __setstate__(self, state: dict) -> None:
         """Unpickling (a run's checkpoint) copies ``v_ … P11_`` apart from ``state_``: rebind the views."""
         self.__dict__.update(state)
         if "state_" in state:
-            self.v_, self.b_, self.P00_, self.P01_, self.P11_ = self.state_
+            self._bind_state(self.state_)
 
     def _reset_gaussian(self, slots: np.ndarray) -> None:
         """v = NaN (set by the next wheel speed), β = 0, P = diag(prior_variances) in ``slots``."""

@@ -7,6 +7,7 @@ import numpy as np
 from estimators.base import require, require_pair
 from estimators.features import FrameFeatures
 from estimators.frame import Frame
+from estimators.kernels import step_alone
 from estimators.slope.algebra import CUBATURE
 from estimators.slope.gate import PAPER_GATE
 from estimators.slope.gaussian import PAPER_MEASUREMENT_NOISE, PAPER_PROCESS_NOISE, GaussianSlopeEstimator
@@ -135,6 +136,9 @@ class IMMCKF(GaussianSlopeEstimator):
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
         mass = self._checked_mass(self.models_[1], mass_kg)
+        compiled = step_alone(self, frame, mass, features)
+        if compiled is not None:
+            return compiled
         features = self._features(frame, features)
         z_speed, z_accel, present = self._measurements(features, self.v_[0])
         np.copyto(self.v_[1], self.v_[0], where=np.isnan(self.v_[1]))

@@ -188,6 +188,11 @@ class DynamicModel:
     compensator_weight : tuple of 6 float or None
         Diagonal γ of the minimum-model-error criterion (paper: 0.5e-2 each);
         None switches the compensator off (e = 0).
+
+    Attributes
+    ----------
+    spread_weights : (float, float) or None
+        (w₀, w₁) of Σ c_i²/γ_i = w₀ + w₁ sin²δ, 1/N² (None: compensator off).
     """
 
     name = "dynamic"
@@ -196,11 +201,11 @@ class DynamicModel:
     def __init__(self, compensator_weight: tuple[float, ...] | None):
         self.compensator_weight = compensator_weight
         if compensator_weight is None:
-            self._spread_weights = None
+            self.spread_weights = None
         else:
             # Σ c_i²/γ_i = (1/γ₀ + 1/γ₁)cos²δ + (1/γ₂ + 1/γ₃)sin²δ + 1/γ₄ + 1/γ₅ = w₀ + w₁ sin²δ
             ig = 1.0 / np.asarray(compensator_weight)
-            self._spread_weights = (ig[0] + ig[1] + ig[4] + ig[5], ig[2] + ig[3] - ig[0] - ig[1])
+            self.spread_weights = (ig[0] + ig[1] + ig[4] + ig[5], ig[2] + ig[3] - ig[0] - ig[1])
 
     def law(self, features: FrameFeatures, mass_kg: np.ndarray | None, v_prev: np.ndarray, beta_prev: np.ndarray,
             R: tuple[float, float]) -> tuple[AccelerationLaw, np.ndarray]:
@@ -218,7 +223,7 @@ class DynamicModel:
         accel = frame.accel_long_mps2
         law = AccelerationLaw(np.where(defined, drive, accel), np.where(defined, drag_per_mass, 0.0),
                               np.where(defined, rolling, 0.0), ~defined)
-        if self._spread_weights is not None:
+        if self.spread_weights is not None:
             # the compensator acts where the dynamic law is defined (its drive array is this law's own)
             correction = self.correction(law, sin_steer=features.sin_steer, mass_kg=mass_kg, v_prev=v_prev,
                                          beta_prev=beta_prev, z_speed=frame.wheel_speed_mps,
@@ -230,7 +235,7 @@ class DynamicModel:
                    v_prev: np.ndarray, beta_prev: np.ndarray, z_speed: np.ndarray, z_accel: np.ndarray,
                    dt: float, R: tuple[float, float]) -> np.ndarray:
         """Compensator acceleration e = (c/m)ᵀ d of the uncompensated ``law`` (closed form, see module docstring)."""
-        w0, w1 = self._spread_weights
+        w0, w1 = self.spread_weights
         s = (w0 + w1 * (sin_steer * sin_steer)) / (mass_kg * mass_kg)
         alpha = law.value(v_prev, beta_prev)
         alpha_v = law.speed_partial(v_prev)

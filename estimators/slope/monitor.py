@@ -56,6 +56,11 @@ class DivergenceMonitor:
     def __init__(self, reset_after_s: float):
         self.reset_after_s = reset_after_s
 
+    @property
+    def threshold_s(self) -> float:
+        """The clock value at which a slot is re-initialised: ``reset_after_s`` less a 1 ns slack, s."""
+        return self.reset_after_s - _TIME_TOLERANCE_S
+
     def allocate(self, n_slots: int) -> None:
         """Create the clock of ``n_slots`` slots (reset them before use)."""
         self.rejected_s_ = np.empty(n_slots)
@@ -72,7 +77,7 @@ class DivergenceMonitor:
         """
         self.rejected_s_[accept] = 0.0
         self.rejected_s_[valid & ~accept] += dt
-        diverged = self.rejected_s_ >= self.reset_after_s - _TIME_TOLERANCE_S
+        diverged = self.rejected_s_ >= self.threshold_s
         self.rejected_s_[diverged] = 0.0
         return diverged
 

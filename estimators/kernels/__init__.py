@@ -1,0 +1,104 @@
+"""Compiled estimator kernels: the numba twins of the numpy estimators, and the switch between the two.
+
+The numpy implementations in :mod:`estimators.mass` and :mod:`estimators.slope`
+are the readable reference; the kernels here compute the same arithmetic in
+the same order, one slot at a time, compiled with numba (``cache=True``, so
+each kernel is compiled once per machine and loaded from ``__pycache__``
+afterwards).  Every kernel steps *rows*: row r advances the state of slot
+``slots[r]`` by one step of length ``dt[r]``, for every variant of the
+family at once (state arrays of shape (V, F, S): variants, state rows,
+slots).  A live step is N rows, one per slot; a replay or a user's log is
+the whole series in one call (the time loop inside the kernel).
+
+Switch
+------
+``MASSGRADE_KERNELS=numba`` (the default) runs the kernels, ``=numpy`` the
+reference.  When numba cannot be imported the numpy path runs and one
+``RuntimeWarning`` says so.  :func:`using` switches within a process (the
+equality tests run both paths).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from contextlib import contextmanager
+from typing import Iterator
+
+#: Environment variable that selects the implementation.
+ENV_VAR = "MASSGRADE_KERNELS"
+#: Its values.
+BACKENDS = ("numba", "numpy")
+
+try:
+    import numba as _numba
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    _numba = None
+
+_override: str | None = None
+_warned = False
+
+
+def njit(function):
+    """``numba.njit(cache=True)`` of ``function``; the plain function when numba is missing."""
+    return function if _numba is None else _numba.njit(cache=True)(function)
+
+
+def backend() -> str:
+    """The implementation in force: "numba" or "numpy" (:func:`using`, else ``MASSGRADE_KERNELS``).
+
+    Raises
+    ------
+    ValueError
+        ``MASSGRADE_KERNELS`` holds another value.
+    """
+    global _warned
+    chosen = _override if _override is not None else os.environ.get(ENV_VAR, "numba")
+    if chosen not in BACKENDS:
+        raise ValueError(f"environment variable {ENV_VAR}={chosen!r} is invalid; expected one of {BACKENDS}")
+    if chosen == "numba" and _numba is None:
+        if not _warned:
+            warnings.warn(f"{ENV_VAR}=numba but numba cannot be imported: the estimators run their numpy "
+                          "reference implementation", RuntimeWarning, stacklevel=2)
+            _warned = True
+        return "numpy"
+    return chosen
+
+
+def compiled() -> bool:
+    """True when the kernels run (:func:`backend` is "numba")."""
+    return backend() == "numba"
+
+
+@contextmanager
+def using(name: str) -> Iterator[None]:
+    """Run the block with ``name`` ("numba" or "numpy") whatever the environment says."""
+    global _override
+    if name not in BACKENDS:
+        raise ValueError(f"kernel backend {name!r} is invalid; expected one of {BACKENDS}")
+    previous, _override = _override, name
+    try:
+        yield
+    finally:
+        _override = previous
+
+
+def step_alone(estimator, frame, mass_kg, features):
+    """The compiled step of an estimator stepped on its own, or None: run the numpy reference.
+
+    None on the numpy path and for classes without a kernel (:mod:`estimators.kernels.plan`).
+    """
+    if not compiled():
+        return None
+    from estimators.kernels.plan import step_alone as compiled_step  # the kernels import the estimator classes
+
+    return compiled_step(estimator, frame, mass_kg, features)
+
+
+def step_bank(bank, frame, features):
+    """One step of a bound bank with one kernel call per family, or None: step every variant in numpy."""
+    if not compiled():
+        return None
+    from estimators.kernels.plan import step_bank as compiled_step
+
+    return compiled_step(bank, frame, features)

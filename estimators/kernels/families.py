@@ -1,0 +1,211 @@
+"""The kernel families: which estimator classes a kernel steps, their packed state, parameters and outputs.
+
+A :class:`Family` steps the variants of its classes together: their learned
+state is packed into one float array (V, F, S) (and one bool array for the
+latched flags), each estimator's state attributes becoming views of its row
+j, so the numpy reference (``reset``, a numpy ``step``) and the kernel work
+on the same memory.  Only the exact classes listed have kernels: a subclass
+(a user's plugin) may change the step and runs its own numpy ``step``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from estimators.base import Estimator
+from estimators.kernels.inputs import RowInputs
+from estimators.kernels.mass import (OFFSET_PARAMS, RLS_MF_PARAMS, RLS_PARAMS, offset_rows, rls_mf_rows,
+                                     rls_rows)
+from estimators.kernels.slope import FILTER_PARAMS, IMM_PARAMS, filter_rows, imm_rows
+from estimators.mass import FFRLS, MFFRLS, MFFRLSOffset, RLSMultipleForgetting
+from estimators.slope import CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF
+from estimators.slope.algebra import LINEARISED
+
+
+@dataclass(frozen=True)
+class Field:
+    """One state attribute (a dotted path on the estimator) and its shape per slot (``()``: one row)."""
+
+    path: str
+    shape: tuple[int, ...] = ()
+
+    @property
+    def rows(self) -> int:
+        """Rows of the packed array it takes."""
+        return int(np.prod(self.shape, dtype=int))
+
+    def get(self, est: Estimator) -> np.ndarray:
+        """The attribute's array."""
+        obj = est
+        for part in self.path.split("."):
+            obj = getattr(obj, part)
+        return obj
+
+    def set(self, est: Estimator, view: np.ndarray) -> None:
+        """Make ``view`` the attribute (the Gaussian filters rebind their row views too)."""
+        if self.path == "state_":
+            est._bind_state(view)
+            return
+        *owners, name = self.path.split(".")
+        obj = est
+        for part in owners:
+            obj = getattr(obj, part)
+        setattr(obj, name, view)
+
+
+@dataclass(frozen=True)
+class Family:
+    """A kernel and the classes it steps.
+
+    Attributes
+    ----------
+    name : str
+    classes : tuple of type
+        The estimator classes (exact types) the kernel implements.
+    floats, flags : tuple of Field
+        The packed float and bool state.
+    params : callable
+        Estimator -> its parameter row (the kernel's columns, e.g. :data:`~estimators.kernels.mass.RLS_PARAMS`).
+    run : callable
+        (floats, flags, params, inputs, mass) -> {output: (V, R) array}; ``mass`` (V, R) for the
+        families that need it (NaN rows for variants without a mass), else None.
+    needs_mass : bool
+    """
+
+    name: str
+    classes: tuple[type, ...]
+    floats: tuple[Field, ...]
+    flags: tuple[Field, ...]
+    params: Callable[[Estimator], tuple[float, ...]]
+    run: Callable[..., dict[str, np.ndarray]]
+    needs_mass: bool = False
+
+
+def _outputs(names: tuple[str, ...], flags: tuple[str, ...], shape: tuple[int, int]) -> dict[str, np.ndarray]:
+    """Fresh output arrays: float64 for the estimates, bool for ``flags``."""
+    return {name: np.empty(shape, dtype=bool if name in flags else np.float64) for name in names}
+
+
+_MASS_OUT = ("mass_kg", "mass_var_kg2")
+_FLAGS = ("updated", "gated", "reset")
+
+
+def _supervision(est) -> tuple[float, ...]:
+    lower, upper = est.mass_bounds_kg
+    return lower, upper, est.min_speed_mps
+
+
+def _rls_params(est: FFRLS) -> tuple[float, ...]:
+    huber_c = est.huber_c if isinstance(est, MFFRLS) else np.inf  # c = ∞ gives ψ = 1 exactly: FFRLS
+    lower, upper, min_speed = _supervision(est)
+    return (est.forgetting, huber_c, lower, upper, min_speed, est.min_excitation_mps2, est.gate_brake,
+            est.gate_shifting, est.require_sign_agreement, est.residual_std**2)
+
+
+def _offset_params(est: MFFRLSOffset) -> tuple[float, ...]:
+    prior_m, prior_c = est.prior_information_
+    return _rls_params(est) + (prior_m, prior_c, est.initial_mass_kg, est.offset_min_spread_mps2**2,
+                               est.offset_min_samples)
+
+
+def _rls_mf_params(est: RLSMultipleForgetting) -> tuple[float, ...]:
+    lower, upper, min_speed = _supervision(est)
+    lam1, lam2 = est.forgetting_mass, est.forgetting_grade
+    return (lam1, lam2, lower, upper, min_speed, est.gate_brake, est.gate_shifting, est.residual_std**2,
+            float(np.sqrt(lam1 * lam2)))
+
+
+def _compensator(weights: tuple[float, float] | None) -> tuple[float, ...]:
+    """(on, w₀, w₁) of a dynamic model's compensator (``DynamicModel.spread_weights``)."""
+    w0, w1 = weights if weights is not None else (0.0, 0.0)
+    return (weights is not None, w0, w1)
+
+
+def _filter_params(est) -> tuple[float, ...]:
+    q_v, q_b = est.process_noise
+    return (est.algebra is LINEARISED, est.model_.needs_mass,
+            *_compensator(getattr(est.model_, "spread_weights", None)), q_v, q_b, *_gaussian_params(est))
+
+
+def _gaussian_params(est) -> tuple[float, ...]:
+    """Q basis, R, gate, monitor threshold and prior variances, shared by both slope families."""
+    r_v, r_a = est.measurement_noise
+    lower, upper = est.gate
+    speed_var, slope_var = est.prior_variances
+    return (est.process_noise_basis == "second", r_v, r_a, lower, upper, est.monitor_.threshold_s, speed_var,
+            slope_var)
+
+
+def _imm_params(est: IMMCKF) -> tuple[float, ...]:
+    q_v0, q_b0 = est.process_noise
+    q_v1, q_b1 = est.dynamic_process_noise if est.dynamic_process_noise is not None else est.process_noise
+    (p00, p01), (p10, p11) = est.transition
+    return (*_compensator(est.models_[1].spread_weights), q_v0, q_b0, q_v1, q_b1, *_gaussian_params(est),
+            p00, p01, p10, p11, *est.initial_mode_probabilities)
+
+
+def _run_rls(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs(_MASS_OUT + ("updated", "gated"), _FLAGS, (len(params), inputs.n_rows))
+    rls_rows(floats, params, inputs.slots, inputs.speed, inputs.brake, inputs.shifting, inputs.force, inputs.excitation,
+             inputs.regression_present, *out.values())
+    return out
+
+
+def _run_offset(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs(_MASS_OUT + ("offset_mps2", "updated", "gated"), _FLAGS, (len(params), inputs.n_rows))
+    offset_rows(floats, flags, params, inputs.slots, inputs.speed, inputs.brake, inputs.shifting, inputs.force,
+                inputs.excitation, inputs.regression_present, *out.values())
+    return out
+
+
+def _run_rls_mf(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs(_MASS_OUT + ("slope_rad", "slope_var_rad2", "updated", "gated"), _FLAGS,
+                   (len(params), inputs.n_rows))
+    rls_mf_rows(floats, params, inputs.slots, inputs.dt, inputs.active, inputs.speed, inputs.brake, inputs.shifting,
+                inputs.force, inputs.rolling_accel, *out.values())
+    return out
+
+
+def _slope_inputs(inputs: RowInputs) -> tuple[np.ndarray, ...]:
+    return (inputs.slots, inputs.dt, inputs.active, inputs.speed, inputs.accel, inputs.traction, inputs.yaw_coupling,
+            inputs.cornering, inputs.aero, inputs.rolling, inputs.sin_steer, inputs.traction_known)
+
+
+def _run_filters(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs(("slope_rad", "slope_var_rad2", "updated", "gated", "reset"), _FLAGS, (len(params), inputs.n_rows))
+    filter_rows(floats, params, mass, *_slope_inputs(inputs), *out.values())
+    return out
+
+
+def _run_imm(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs(("slope_rad", "slope_var_rad2", "p_kinematic", "p_dynamic", "updated", "gated", "reset"), _FLAGS,
+                   (len(params), inputs.n_rows))
+    imm_rows(floats, params, mass, *_slope_inputs(inputs), *out.values())
+    return out
+
+
+_GAUSSIAN_CLOCKS = (Field("prev_speed_"), Field("monitor_.rejected_s_"))
+
+#: Every kernel family, mass families first (the slope families read their masses).
+FAMILIES: tuple[Family, ...] = (
+    Family("rls", (FFRLS, MFFRLS), (Field("theta_"), Field("P_")), (), _rls_params, _run_rls),
+    Family("offset", (MFFRLSOffset,),
+           tuple(Field(name) for name in ("theta_", "c_", "J00_", "J01_", "J11_", "phi_count_", "phi_sum_",
+                                          "phi_sq_sum_")),
+           (Field("offset_free_"),), _offset_params, _run_offset),
+    Family("rls_mf", (RLSMultipleForgetting,),
+           tuple(Field(name) for name in ("theta1_", "theta2_", "P00_", "P01_", "P11_", "prev_speed_")), (),
+           _rls_mf_params, _run_rls_mf),
+    Family("filter", (CKFKinematic, CKFDynamic, EKFKinematic, EKFDynamic), (Field("state_", (5,)), *_GAUSSIAN_CLOCKS),
+           (), _filter_params, _run_filters, needs_mass=True),
+    Family("imm", (IMMCKF,), (Field("state_", (5, 2)), Field("mu_", (2,)), *_GAUSSIAN_CLOCKS), (), _imm_params,
+           _run_imm, needs_mass=True),
+)
+#: The family of each class with a kernel.
+FAMILY_OF: dict[type, Family] = {cls: family for family in FAMILIES for cls in family.classes}
+#: The kernels' parameter columns by family (documentation and a check of the builders above).
+PARAM_COLUMNS = {"rls": RLS_PARAMS, "offset": OFFSET_PARAMS, "rls_mf": RLS_MF_PARAMS, "filter": FILTER_PARAMS,
+                 "imm": IMM_PARAMS}
