@@ -14,6 +14,13 @@ carries from one call to the next, so a long log can be fed chunk by chunk.
 
 Fed a recorded run's rows with their recorded slots, each estimator sees the
 arrays it saw in the run and gives bit-identical estimates.
+
+When every variant has a compiled kernel (:mod:`estimators.kernels`), the
+rows are not turned into frames: the rows between two admissions (steps
+where a truck enters a slot) go to the kernels in one call each, the time
+loop inside the kernel, with the frame features computed by numpy over all
+those rows at once.  Each row still steps its slot exactly as the frame
+would, so the estimates are the same bits.
 """
 
 from __future__ import annotations
@@ -26,7 +33,11 @@ import pandas as pd
 
 from estimators.bank import EstimatorBank, VariantSpec
 from estimators.base import FLAG_OUTPUTS
-from estimators.frame import FLAGS, SIGNALS, Frame, VehicleParams
+from estimators.features import FrameFeatures
+from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS, Frame, VehicleParams
+from estimators.kernels import compiled
+from estimators.kernels.inputs import RowInputs, kernel_array
+from estimators.kernels.plan import rows_supported, step_rows
 
 class LogError(ValueError):
     """A log, a vehicle file or a run to replay is invalid; the message names file, column or key, and value."""
@@ -76,6 +87,9 @@ class FrameStepper:
             for variant, est in self.bank.estimators_.items() for output in est.outputs
         }
         self._owner = np.full(capacity, -1, dtype=np.int64)
+        self._codes = np.array(sorted(vehicles), dtype=np.int64)
+        self._constants = {name: np.array([vehicles[code].get(name, np.nan) for code in self._codes], dtype=float)
+                           for name in VEHICLE_FIELDS}
 
     def step_rows(
         self,
@@ -111,6 +125,10 @@ class FrameStepper:
         starts = np.flatnonzero(np.r_[True, t_s[1:] != t_s[:-1]])
         ends = np.r_[starts[1:], len(t_s)]
         out = {name: np.empty(len(t_s), dtype=dtype) for name, dtype in self.columns.items()}
+        if compiled() and rows_supported(self.bank):
+            self._step_series(starts, dt, np.asarray(slot, dtype=np.int64), np.asarray(truck, dtype=np.int64),
+                              signals, out)
+            return out
         for start, end in zip(starts, ends):
             at, codes = slot[start:end], truck[start:end]
             new = self._owner[at] != codes
@@ -128,3 +146,41 @@ class FrameStepper:
                 for output, values in outputs.items():
                     out[f"{variant}.{output}"][start:end] = values[at]
         return out
+
+    def _admissions(self, slot: np.ndarray, truck: np.ndarray) -> np.ndarray:
+        """Rows whose truck differs from the slot's previous one (a truck entering it); updates the owners."""
+        order = np.argsort(slot, kind="stable")
+        by_slot, trucks = slot[order], truck[order]
+        first = np.r_[True, by_slot[1:] != by_slot[:-1]]
+        previous = np.where(first, self._owner[by_slot], np.r_[-1, trucks[:-1]])
+        new = np.empty(len(slot), dtype=bool)
+        new[order] = previous != trucks
+        last = np.r_[by_slot[1:] != by_slot[:-1], True]
+        self._owner[by_slot[last]] = trucks[last]
+        return new
+
+    def _step_series(self, starts: np.ndarray, dt: np.ndarray, slot: np.ndarray, truck: np.ndarray,
+                     signals: Mapping[str, np.ndarray], out: dict[str, np.ndarray]) -> None:
+        """The compiled path of :meth:`step_rows`: one kernel call per family for the rows between admissions."""
+        n_rows = len(slot)
+        step_of_row = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n_rows]))
+        dt_rows = dt[starts][step_of_row]  # a step's frame takes its first row's Δt
+        new = self._admissions(slot, truck)
+        bounds = np.unique(np.r_[0, starts[np.unique(step_of_row[new])], n_rows])
+        constants = {name: values[np.searchsorted(self._codes, truck)] for name, values in self._constants.items()}
+        for start, end in zip(bounds[:-1], bounds[1:]):
+            admitted = start + np.flatnonzero(new[start:end])
+            for row in admitted:
+                self.vehicle.assign(slot[row:row + 1], **self.vehicles[truck[row]])
+            self.bank.reset(slot[admitted])
+            rows = slice(start, end)
+            frame = Frame(t_s=np.nan, dt_s=np.nan, active=np.ones(end - start, dtype=bool),
+                          **{name: kernel_array(signals[name][rows], bool if name in FLAGS else np.float64)
+                             for name in SIGNALS + FLAGS})
+            vehicle = VehicleParams(**{name: values[rows] for name, values in constants.items()})
+            inputs = RowInputs(FrameFeatures(frame, vehicle), slot[rows], dt_rows[rows], vehicle.mass_true_kg)
+            for variant, outputs in step_rows(self.bank, inputs).items():
+                for output, values in outputs.items():
+                    out[f"{variant}.{output}"][rows] = values
+            last = end - 1 - np.unique(slot[rows][::-1], return_index=True)[1]
+            self.bank.previous_speed_[slot[last]] = frame.wheel_speed_mps[last - start]
