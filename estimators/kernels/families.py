@@ -22,7 +22,8 @@ from estimators.kernels.mass import (OFFSET_PARAMS, RLS_MF_PARAMS, RLS_PARAMS, o
 from estimators.kernels.slope import FILTER_PARAMS, IMM_PARAMS, filter_rows, imm_rows
 from estimators.mass import FFRLS, MFFRLS, MFFRLSOffset, RLSMultipleForgetting
 from estimators.slope import CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF
-from estimators.slope.algebra import LINEARISED
+from estimators.slope.algebra import CUBATURE, LINEARISED
+from estimators.slope.models import DynamicModel, KinematicModel
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,9 @@ class Family:
         (floats, flags, params, inputs, mass) -> {output: (V, R) array}; ``mass`` (V, R) for the
         families that need it (NaN rows for variants without a mass), else None.
     needs_mass : bool
+    composed : callable or None
+        Estimator -> whether its bound components are the ones the kernel implements (a filter
+        whose model was swapped after ``bind`` runs its numpy step).
     """
 
     name: str
@@ -82,11 +86,19 @@ class Family:
     params: Callable[[Estimator], tuple[float, ...]]
     run: Callable[..., dict[str, np.ndarray]]
     needs_mass: bool = False
+    composed: Callable[[Estimator], bool] | None = None
+
+    def steps(self, est: Estimator) -> bool:
+        """The kernel computes ``est``'s step: its exact class is the family's and its components are the kernel's."""
+        return type(est) in self.classes and (self.composed is None or self.composed(est))
 
 
 def _outputs(names: tuple[str, ...], flags: tuple[str, ...], shape: tuple[int, int]) -> dict[str, np.ndarray]:
-    """Fresh output arrays: float64 for the estimates, bool for ``flags``."""
-    return {name: np.empty(shape, dtype=bool if name in flags else np.float64) for name in names}
+    """Fresh output arrays (V, R), float64 for the estimates, bool for ``flags`` (two allocations)."""
+    is_flag = [name in flags for name in names]
+    estimates = iter(np.empty((len(names) - sum(is_flag),) + shape))
+    raised = iter(np.empty((sum(is_flag),) + shape, dtype=bool))
+    return {name: next(raised) if flag else next(estimates) for name, flag in zip(names, is_flag)}
 
 
 _MASS_OUT = ("mass_kg", "mass_var_kg2")
@@ -187,6 +199,15 @@ def _run_imm(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.nda
     return out
 
 
+def _standard_filter(est) -> bool:
+    return type(est.model_) is (DynamicModel if est.needs_mass else KinematicModel) and est.algebra in (CUBATURE,
+                                                                                                       LINEARISED)
+
+
+def _standard_imm(est: IMMCKF) -> bool:
+    return tuple(map(type, est.models_)) == (KinematicModel, DynamicModel) and est.algebra is CUBATURE
+
+
 _GAUSSIAN_CLOCKS = (Field("prev_speed_"), Field("monitor_.rejected_s_"))
 
 #: Every kernel family, mass families first (the slope families read their masses).
@@ -200,9 +221,9 @@ FAMILIES: tuple[Family, ...] = (
            tuple(Field(name) for name in ("theta1_", "theta2_", "P00_", "P01_", "P11_", "prev_speed_")), (),
            _rls_mf_params, _run_rls_mf),
     Family("filter", (CKFKinematic, CKFDynamic, EKFKinematic, EKFDynamic), (Field("state_", (5,)), *_GAUSSIAN_CLOCKS),
-           (), _filter_params, _run_filters, needs_mass=True),
+           (), _filter_params, _run_filters, needs_mass=True, composed=_standard_filter),
     Family("imm", (IMMCKF,), (Field("state_", (5, 2)), Field("mu_", (2,)), *_GAUSSIAN_CLOCKS), (), _imm_params,
-           _run_imm, needs_mass=True),
+           _run_imm, needs_mass=True, composed=_standard_imm),
 )
 #: The family of each class with a kernel.
 FAMILY_OF: dict[type, Family] = {cls: family for family in FAMILIES for cls in family.classes}

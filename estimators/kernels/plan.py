@@ -71,10 +71,13 @@ class Group:
         self._flags: np.ndarray | None = None
 
     def _is_packed(self) -> bool:
-        return self._floats is not None and all(
-            f.get(est).base is packed for packed, fields in ((self._floats, self.family.floats),
-                                                            (self._flags, self.family.flags))
-            for f in fields for est in self.estimators)
+        """The estimators' state is still this group's memory.
+
+        Checked on the first field only: ``bind`` (the one way to reallocate state) replaces every
+        field, and so does packing by another group.
+        """
+        first = self.family.floats[0]
+        return self._floats is not None and all(first.get(est).base is self._floats for est in self.estimators)
 
     def run(self, inputs: RowInputs, mass: np.ndarray | None) -> list[dict[str, np.ndarray]]:
         """Step every variant on ``inputs``; each variant's outputs in its ``outputs`` order."""
@@ -112,7 +115,7 @@ class KernelPlan:
         self.numpy_steps: list[tuple[str, Estimator]] = []
         for name, est in estimators.items():
             family = FAMILY_OF.get(type(est))
-            if family is None:
+            if family is None or not family.steps(est):
                 self.numpy_steps.append((name, est))
             else:
                 phases[family.needs_mass].setdefault(family, []).append((name, est))
@@ -169,7 +172,7 @@ def step_alone(est: Estimator, frame: Frame, mass_kg: np.ndarray | None,
                features: FrameFeatures | None) -> dict[str, np.ndarray] | None:
     """The kernel step of an estimator stepped on its own; None when its class has no kernel."""
     family = FAMILY_OF.get(type(est))
-    if family is None:
+    if family is None or not family.steps(est):
         return None
     group = _ALONE.get(est)
     if group is None:
