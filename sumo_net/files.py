@@ -56,9 +56,9 @@ def write_csv_atomic(frame: pd.DataFrame, path: Path, float_format: str = "%.10g
     return write_text_atomic(path, frame.to_csv(index=False, float_format=float_format, lineterminator="\n"))
 
 
-def write_parquet(path: Path, table: pa.Table) -> Path:
-    """Write an Arrow table to parquet atomically."""
-    return write_atomically(path, lambda tmp: pq.write_table(table, tmp))
+def write_parquet(path: Path, table: pa.Table, **options: Any) -> Path:
+    """Write an Arrow table to parquet atomically (``options``: keywords of ``pyarrow.parquet.write_table``)."""
+    return write_atomically(path, lambda tmp: pq.write_table(table, tmp, **options))
 
 
 def write_json(path: Path, data: Any) -> Path:

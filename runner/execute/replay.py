@@ -135,6 +135,14 @@ def _truck_codes(column: pa.ChunkedArray, code_of: dict[str, int]) -> np.ndarray
     return lookup[array.indices.to_numpy()]
 
 
+def _categorical(table: pa.Table) -> list[str]:
+    """The dictionary-typed columns (truck, edge): the only ones worth parquet's dictionary encoding.
+
+    Trying it on the float columns (which then fall back to plain encoding) takes most of a write's time.
+    """
+    return [f.name for f in table.schema if pa.types.is_dictionary(f.type)]
+
+
 def _write_manifest(out_dir: Path, chunks: list[str], rows: int, last_t_s: float | None, status: str,
                     step_s: float) -> None:
     """``manifest.json`` in the recorder's layout (:class:`runner.sim.recorder.ChunkedRecorder`)."""
@@ -211,7 +219,7 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
         replayed = table.select(kept)
         for column, values in estimates.items():
             replayed = replayed.append_column(column, pa.array(values))
-        write_parquet(out_dir / STEPS_DIR / path.name, replayed)
+        write_parquet(out_dir / STEPS_DIR / path.name, replayed, use_dictionary=_categorical(replayed))
         written.append(path.name)
         rows += table.num_rows
         last_t = float(t[-1]) if len(t) else last_t

@@ -1,9 +1,13 @@
-"""Batched filters equal their per-truck filterpy twins step for step, for trucks with different inputs."""
+"""Batched filters equal their per-truck filterpy twins step for step, for trucks with different inputs.
+
+Every test runs twice: on the compiled kernels and on the numpy reference.
+"""
 
 import numpy as np
 import pytest
 
 from estimators.frame import VEHICLE_FIELDS
+from estimators.kernels import using
 from estimators.reference.filterpy_twins import IMMTwin, SlopeTwin
 from estimators.reference.rls_loop import ScalarMFFRLS, ScalarMFFRLSOffset, ScalarRLSMultipleForgetting
 from estimators.registry import create
@@ -13,6 +17,13 @@ from estimators.presets import TUNED_IMM, TUNED_SLOPE
 _IMM_TUNED_TWO_Q = {**TUNED_IMM, "dynamic_process_noise": (3e-2, 1e-4)}
 #: A divergence monitor quick enough that the wheel-speed burst of the tests makes it re-initialise filters.
 _QUICK_RESET = {"reset_after_s": 0.3}
+
+
+@pytest.fixture(params=["numba", "numpy"], autouse=True)
+def kernel_backend(request):
+    """The implementation the test runs on."""
+    with using(request.param):
+        yield request.param
 
 
 def _vehicle_rows(veh):

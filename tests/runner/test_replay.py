@@ -12,6 +12,7 @@ import pytest
 from analysis.compare.compare import read_summary
 from analysis.rundir.runs import chunk_paths, read_json, read_steps
 from estimators.bank import VariantSpec
+from estimators.kernels import using
 from runner.cli.main import EXIT_BAD_INPUT, main
 from runner.experiment.estimators_file import read_estimators
 from runner.experiment.schema import ExperimentError, parse_experiment
@@ -84,8 +85,10 @@ def test_the_two_live_runs_saw_the_same_sensor_frames(runs):
     pd.testing.assert_frame_equal(read_steps(runs["own"], columns), read_steps(runs["new"], columns))
 
 
-def test_own_variants_replay_bit_identically_into_a_run_shaped_directory(runs, tmp_path):
-    outcome = replay_run(runs["own"], out_dir=tmp_path / "r")
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_own_variants_replay_bit_identically_into_a_run_shaped_directory(runs, tmp_path, backend):
+    with using(backend):  # the recording was made on the default path
+        outcome = replay_run(runs["own"], out_dir=tmp_path / "r")
     assert outcome.checked == ["mffrls", "imm_ckf", "ckf_kinematic"] and outcome.differing == []
     assert len(chunk_paths(runs["own"])) > 5  # streamed over many chunks: the bank state carries across them
     assert [p.name for p in chunk_paths(tmp_path / "r")] == [p.name for p in chunk_paths(runs["own"])]

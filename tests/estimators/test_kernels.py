@@ -1,0 +1,209 @@
+"""The compiled kernels equal the numpy reference bit for bit, live (per step, variants stacked) and over rows."""
+
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+
+import estimators.kernels as kernels
+from estimators.bank import EstimatorBank, VariantSpec, default_variants
+from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
+from estimators.kernels import using
+from estimators.kernels.plan import KernelPlan, rows_supported
+from estimators.mass import MFFRLS
+from estimators.presets import TUNED_IMM, TUNED_SLOPE, tuned_variants
+from estimators.registry import REGISTRY, create
+from estimators.slope import KinematicModel
+from estimators.synthetic import coupled_log
+from runner.logs.frames import FrameStepper
+
+#: Variants that reach every branch: quick monitor resets, spectral Q, no compensator, the true mass,
+#: a second Q for the IMM's dynamic model, the sign gate, tight bounds, an offset switch that flips late.
+EXTRA_VARIANTS = [
+    VariantSpec("ckf_dyn_quick", "ckf_dynamic", {**TUNED_SLOPE, "reset_after_s": 0.3}),
+    VariantSpec("ekf_kin_quick", "ekf_kinematic", {**TUNED_SLOPE, "reset_after_s": 0.3}),
+    VariantSpec("ekf_dyn_second", "ekf_dynamic", {"process_noise_basis": "second", "compensator_weight": None}, "true"),
+    VariantSpec("imm_quick", "imm_ckf", {**TUNED_IMM, "reset_after_s": 0.3, "dynamic_process_noise": (3e-2, 1e-4)}),
+    VariantSpec("imm_uncompensated", "imm_ckf", {"compensator_weight": None, "process_noise_basis": "second"}),
+    VariantSpec("mffrls_sign", "mffrls", {"require_sign_agreement": True, "mass_bounds_kg": (7000.0, 9000.0),
+                                          "initial_mass_kg": 8000.0}),
+    VariantSpec("ffrls_ungated", "ffrls", {"gate_brake": False, "gate_shifting": False, "min_excitation_mps2": 0.0}),
+    VariantSpec("offset_late", "mffrls_offset", {"offset_min_samples": 300.0, "require_sign_agreement": True}),
+    VariantSpec("rls_mf_fast", "rls_mf", {"forgetting_mass": 0.99, "gate_brake": False}),
+]
+VARIANTS = default_variants() + tuned_variants() + EXTRA_VARIANTS
+
+
+def _realistic_log(n=6, duration_s=80.0, seed=3):
+    """A coupled road with dropouts, an empty slot, braking, shifts, a wheel-speed burst, accelerometer
+    outliers and offset, and a stuck torque (a fault)."""
+    log = coupled_log(n=n, duration_s=duration_s, seed=seed)
+    sig = log.signals
+    sig["wheel_speed_mps"][50:53, 1] = np.nan
+    sig["engine_torque_Nm"][80:85, 2] = np.nan
+    sig["engine_torque_Nm"][400:430, 4] = sig["engine_torque_Nm"][400, 4]
+    sig["active"][100:110, 3] = False
+    sig["brake"][120:135, 0] = True
+    sig["shifting"][140:150, 1] = True
+    sig["gear_ratio"][140:150, 1] = np.nan
+    sig["wheel_speed_mps"][300:320] += 0.3
+    sig["accel_long_mps2"][::37] += 0.8
+    sig["accel_long_mps2"][::53] -= 0.6
+    sig["accel_long_mps2"][:, 5] += 0.05
+    return log
+
+
+def _run_bank(backend, variants, log, reset_at=(250, np.array([2, 5]))):
+    with using(backend):
+        bank = EstimatorBank(variants).bind(log.vehicle)
+        steps = []
+        for k in range(log.n_steps):
+            if k == reset_at[0]:
+                bank.reset(reset_at[1])
+            steps.append(bank.step(log.frame(k)))
+    return steps
+
+
+def _assert_same(reference, compiled):
+    assert len(reference) == len(compiled) > 0
+    for k, (want, got) in enumerate(zip(reference, compiled)):
+        assert list(got) == list(want)
+        for name, outputs in want.items():
+            assert list(got[name]) == list(outputs)
+            for output, values in outputs.items():
+                np.testing.assert_array_equal(got[name][output], values, err_msg=f"step {k} {name}.{output}")
+
+
+def test_a_bank_of_every_kind_and_branch_steps_bit_identically_on_both_paths():
+    log = _realistic_log()
+    reference, compiled = (_run_bank(backend, VARIANTS, log) for backend in ("numpy", "numba"))
+    _assert_same(reference, compiled)
+    totals = {flag: sum(int(step[name][flag].sum()) for step in compiled for name in step if flag in step[name])
+              for flag in ("updated", "gated", "reset")}
+    assert totals["updated"] > 10_000 and totals["gated"] > 50 and totals["reset"] > 0  # every branch ran
+    offset = [step["offset_late"]["offset_mps2"] for step in compiled]
+    assert offset[0][0] == 0.0 and any(np.any(o != 0.0) for o in offset)  # the offset switch flipped
+
+
+def test_variants_of_a_family_are_stepped_in_one_kernel_call():
+    log = _realistic_log(duration_s=45.0)
+    bank = EstimatorBank(VARIANTS).bind(log.vehicle)
+    plan = KernelPlan(bank.estimators_, {v.name: v.mass_source for v in VARIANTS})
+    families = {group.family.name: len(group.names) for group in plan.mass_groups + plan.slope_groups}
+    assert families == {"rls": 4, "offset": 2, "rls_mf": 2, "filter": 11, "imm": 4} and plan.all_compiled
+
+
+@pytest.mark.parametrize("kind", list(REGISTRY))
+def test_an_estimator_stepped_alone_is_bit_identical_on_both_paths(kind):
+    log = _realistic_log(duration_s=60.0, seed=5)
+    mass = log.vehicle.mass_true_kg * 1.02
+    runs = {}
+    for backend in ("numpy", "numba"):
+        with using(backend):
+            est = create(kind).bind(log.vehicle)
+            runs[backend] = [{kind: est.step(frame, mass)} for frame in log.frames()]
+            est.reset(np.array([1]))
+            runs[backend] += [{kind: est.step(frame, mass)} for frame in log.frames()]
+    _assert_same(runs["numpy"], runs["numba"])
+
+
+def test_a_pickled_compiled_bank_continues_like_the_numpy_one():
+    log = _realistic_log(duration_s=45.0)
+    frames = list(log.frames())
+    with using("numba"):
+        bank = EstimatorBank(VARIANTS).bind(log.vehicle)
+        for frame in frames[:200]:
+            bank.step(frame)
+        copy = pickle.loads(pickle.dumps(bank))
+        compiled = [copy.step(frame) for frame in frames[200:]]
+    with using("numpy"):
+        bank = EstimatorBank(VARIANTS).bind(log.vehicle)
+        for frame in frames[:200]:
+            bank.step(frame)
+        reference = [bank.step(frame) for frame in frames[200:]]
+    _assert_same(reference, compiled)
+
+
+def _rows_of(log, trucks_per_slot):
+    """Rows (time-major) of a log whose slots are taken in turn by ``trucks_per_slot`` trucks each."""
+    n_steps, n_slots = log.n_steps, log.vehicle.n_slots
+    t = np.repeat(np.arange(n_steps) * log.dt_s, n_slots)
+    slot = np.tile(np.arange(n_slots), n_steps)
+    turn = np.minimum(np.repeat(np.arange(n_steps), n_slots) * trucks_per_slot // n_steps, trucks_per_slot - 1)
+    truck = slot * trucks_per_slot + turn
+    keep = log.signals["active"].reshape(-1)
+    signals = {name: log.signals[name].reshape(-1)[keep] for name in SIGNALS + FLAGS}
+    return t[keep], slot[keep], truck[keep], signals
+
+
+def test_whole_series_rows_equal_the_frame_by_frame_reference_across_admissions_and_calls():
+    log = _realistic_log(duration_s=60.0)
+    vehicles = {slot * 3 + turn: {f: float(getattr(log.vehicle, f)[slot]) * (1.0 + 0.01 * turn) for f in VEHICLE_FIELDS}
+                for slot in range(6) for turn in range(3)}
+    t, slot, truck, signals = _rows_of(log, 3)
+    halves = np.searchsorted(t, t[len(t) // 2])  # two calls, split at a step boundary
+    outputs = {}
+    for backend in ("numpy", "numba"):
+        with using(backend):
+            stepper = FrameStepper(VARIANTS, vehicles, 6)
+            assert rows_supported(stepper.bank)
+            parts = [stepper.step_rows(t[a:b], 0.1, slot[a:b], truck[a:b], {k: v[a:b] for k, v in signals.items()})
+                     for a, b in ((0, halves), (halves, len(t)))]
+        outputs[backend] = {column: np.concatenate([p[column] for p in parts]) for column in parts[0]}
+    assert list(outputs["numba"]) == list(outputs["numpy"])
+    for column, values in outputs["numpy"].items():
+        np.testing.assert_array_equal(outputs["numba"][column], values, err_msg=column)
+    assert outputs["numba"]["imm_ckf.updated"].sum() > 0.8 * len(t)
+
+
+class _Squared(MFFRLS):
+    """A plugin: MFFRLS with another weight, so it must run its own numpy step."""
+
+    def huber_weight(self, residual):
+        return np.minimum(1.0, (self.huber_c / np.maximum(np.abs(residual), 1e-300)) ** 2)
+
+
+def test_a_plugin_subclass_runs_its_numpy_step_inside_a_compiled_bank(monkeypatch):
+    monkeypatch.setitem(REGISTRY, "squared", (_Squared, {}))
+    variants = [VariantSpec("squared", "squared"), VariantSpec("imm_ckf", "imm_ckf", {}, "squared"),
+                VariantSpec("mffrls", "mffrls")]
+    log = _realistic_log(duration_s=45.0)
+    reference, compiled = (_run_bank(backend, variants, log, reset_at=(100, np.array([1])))
+                           for backend in ("numpy", "numba"))
+    _assert_same(reference, compiled)
+    assert not np.array_equal(compiled[-1]["squared"]["mass_kg"], compiled[-1]["mffrls"]["mass_kg"])
+
+
+def test_a_filter_whose_model_was_swapped_after_bind_runs_its_numpy_step():
+    log = _realistic_log(duration_s=45.0)
+    est = create("ckf_dynamic").bind(log.vehicle)
+    assert KernelPlan({"x": est}, {"x": "true"}).all_compiled
+    est.model_ = KinematicModel()
+    assert not KernelPlan({"x": est}, {"x": "true"}).all_compiled
+    with using("numba"):
+        assert kernels.step_alone(est, log.frame(0), log.vehicle.mass_true_kg, None) is None
+
+
+def test_the_switch_reads_the_environment_and_names_a_bad_value(monkeypatch):
+    monkeypatch.setenv(kernels.ENV_VAR, "numpy")
+    assert kernels.backend() == "numpy" and not kernels.compiled()
+    monkeypatch.setenv(kernels.ENV_VAR, "fortran")
+    with pytest.raises(ValueError, match=r"MASSGRADE_KERNELS='fortran' is invalid; expected one of \('numba', 'numpy'\)"):
+        kernels.backend()
+    with using("numba"):
+        assert kernels.compiled()
+
+
+def test_without_numba_the_numpy_path_runs_with_one_warning(monkeypatch):
+    monkeypatch.setattr(kernels, "_numba", None)
+    monkeypatch.setattr(kernels, "_warned", False)
+    monkeypatch.setenv(kernels.ENV_VAR, "numba")
+    with pytest.warns(RuntimeWarning, match="numba cannot be imported"):
+        assert kernels.backend() == "numpy"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert kernels.backend() == "numpy"  # once only
+        log = _realistic_log(duration_s=45.0)
+        bank = EstimatorBank.default().bind(log.vehicle)
+        assert all(bank.step(frame) for frame in log.frames())
