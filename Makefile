@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 RUN_DIR ?= runs/default
 
-.PHONY: run test bench clean
+.PHONY: run test bench bench-quick clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,11 @@ run: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q
+
+# bench-quick: the estimators on every path (estimate, replay, live loop at N = 48 and 1000, imm_ckf
+# against its filterpy twin), one line each, in a few minutes; the kernels' compile or cache load first.
+bench-quick: $(VENV)/.installed
+	$(PY) -m runner.bench.quick
 
 # bench: loop and estimator speed (ratios against baselines in the same run), batch speed-up on
 # 1 vs 2 workers, and the peak memory of a 1 h, 500-truck run (several minutes in all).
