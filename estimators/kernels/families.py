@@ -68,8 +68,10 @@ class Family:
         The estimator classes (exact types) the kernel implements.
     floats, flags : tuple of Field
         The packed float and bool state.
+    columns : tuple of str
+        Names of the kernel's parameter columns (e.g. :data:`~estimators.kernels.mass.RLS_PARAMS`).
     params : callable
-        Estimator -> its parameter row (the kernel's columns, e.g. :data:`~estimators.kernels.mass.RLS_PARAMS`).
+        Estimator -> its parameter row, one value per column.
     run : callable
         (floats, flags, params, inputs, mass) -> {output: (V, R) array}; ``mass`` (V, R) for the
         families that need it (NaN rows for variants without a mass), else None.
@@ -83,6 +85,7 @@ class Family:
     classes: tuple[type, ...]
     floats: tuple[Field, ...]
     flags: tuple[Field, ...]
+    columns: tuple[str, ...]
     params: Callable[[Estimator], tuple[float, ...]]
     run: Callable[..., dict[str, np.ndarray]]
     needs_mass: bool = False
@@ -105,29 +108,25 @@ _MASS_OUT = ("mass_kg", "mass_var_kg2")
 _FLAGS = ("updated", "gated", "reset")
 
 
-def _supervision(est) -> tuple[float, ...]:
-    lower, upper = est.mass_bounds_kg
-    return lower, upper, est.min_speed_mps
-
-
 def _rls_params(est: FFRLS) -> tuple[float, ...]:
+    """The :data:`~estimators.kernels.mass.RLS_PARAMS` row."""
     huber_c = est.huber_c if isinstance(est, MFFRLS) else np.inf  # c = ∞ gives ψ = 1 exactly: FFRLS
-    lower, upper, min_speed = _supervision(est)
-    return (est.forgetting, huber_c, lower, upper, min_speed, est.min_excitation_mps2, est.gate_brake,
-            est.gate_shifting, est.require_sign_agreement, est.residual_std**2)
+    return (est.forgetting, huber_c, *est.mass_bounds_kg, est.min_speed_mps, est.min_excitation_mps2,
+            est.gate_brake, est.gate_shifting, est.require_sign_agreement, est.residual_std**2)
 
 
 def _offset_params(est: MFFRLSOffset) -> tuple[float, ...]:
+    """The :data:`~estimators.kernels.mass.OFFSET_PARAMS` row."""
     prior_m, prior_c = est.prior_information_
     return _rls_params(est) + (prior_m, prior_c, est.initial_mass_kg, est.offset_min_spread_mps2**2,
                                est.offset_min_samples)
 
 
 def _rls_mf_params(est: RLSMultipleForgetting) -> tuple[float, ...]:
-    lower, upper, min_speed = _supervision(est)
+    """The :data:`~estimators.kernels.mass.RLS_MF_PARAMS` row."""
     lam1, lam2 = est.forgetting_mass, est.forgetting_grade
-    return (lam1, lam2, lower, upper, min_speed, est.gate_brake, est.gate_shifting, est.residual_std**2,
-            float(np.sqrt(lam1 * lam2)))
+    return (lam1, lam2, *est.mass_bounds_kg, est.min_speed_mps, est.gate_brake, est.gate_shifting,
+            est.residual_std**2, float(np.sqrt(lam1 * lam2)))
 
 
 def _compensator(weights: tuple[float, float] | None) -> tuple[float, ...]:
@@ -137,6 +136,7 @@ def _compensator(weights: tuple[float, float] | None) -> tuple[float, ...]:
 
 
 def _filter_params(est) -> tuple[float, ...]:
+    """The :data:`~estimators.kernels.slope.FILTER_PARAMS` row."""
     q_v, q_b = est.process_noise
     return (est.algebra is LINEARISED, est.model_.needs_mass,
             *_compensator(getattr(est.model_, "spread_weights", None)), q_v, q_b, *_gaussian_params(est))
@@ -152,6 +152,7 @@ def _gaussian_params(est) -> tuple[float, ...]:
 
 
 def _imm_params(est: IMMCKF) -> tuple[float, ...]:
+    """The :data:`~estimators.kernels.slope.IMM_PARAMS` row."""
     q_v0, q_b0 = est.process_noise
     q_v1, q_b1 = est.dynamic_process_noise if est.dynamic_process_noise is not None else est.process_noise
     (p00, p01), (p10, p11) = est.transition
@@ -212,21 +213,18 @@ _GAUSSIAN_CLOCKS = (Field("prev_speed_"), Field("monitor_.rejected_s_"))
 
 #: Every kernel family, mass families first (the slope families read their masses).
 FAMILIES: tuple[Family, ...] = (
-    Family("rls", (FFRLS, MFFRLS), (Field("theta_"), Field("P_")), (), _rls_params, _run_rls),
+    Family("rls", (FFRLS, MFFRLS), (Field("theta_"), Field("P_")), (), RLS_PARAMS, _rls_params, _run_rls),
     Family("offset", (MFFRLSOffset,),
            tuple(Field(name) for name in ("theta_", "c_", "J00_", "J01_", "J11_", "phi_count_", "phi_sum_",
                                           "phi_sq_sum_")),
-           (Field("offset_free_"),), _offset_params, _run_offset),
+           (Field("offset_free_"),), OFFSET_PARAMS, _offset_params, _run_offset),
     Family("rls_mf", (RLSMultipleForgetting,),
            tuple(Field(name) for name in ("theta1_", "theta2_", "P00_", "P01_", "P11_", "prev_speed_")), (),
-           _rls_mf_params, _run_rls_mf),
+           RLS_MF_PARAMS, _rls_mf_params, _run_rls_mf),
     Family("filter", (CKFKinematic, CKFDynamic, EKFKinematic, EKFDynamic), (Field("state_", (5,)), *_GAUSSIAN_CLOCKS),
-           (), _filter_params, _run_filters, needs_mass=True, composed=_standard_filter),
-    Family("imm", (IMMCKF,), (Field("state_", (5, 2)), Field("mu_", (2,)), *_GAUSSIAN_CLOCKS), (), _imm_params,
-           _run_imm, needs_mass=True, composed=_standard_imm),
+           (), FILTER_PARAMS, _filter_params, _run_filters, needs_mass=True, composed=_standard_filter),
+    Family("imm", (IMMCKF,), (Field("state_", (5, 2)), Field("mu_", (2,)), *_GAUSSIAN_CLOCKS), (), IMM_PARAMS,
+           _imm_params, _run_imm, needs_mass=True, composed=_standard_imm),
 )
 #: The family of each class with a kernel.
 FAMILY_OF: dict[type, Family] = {cls: family for family in FAMILIES for cls in family.classes}
-#: The kernels' parameter columns by family (documentation and a check of the builders above).
-PARAM_COLUMNS = {"rls": RLS_PARAMS, "offset": OFFSET_PARAMS, "rls_mf": RLS_MF_PARAMS, "filter": FILTER_PARAMS,
-                 "imm": IMM_PARAMS}

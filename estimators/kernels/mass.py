@@ -16,7 +16,7 @@ import math
 from estimators.base import GRAVITY
 from estimators.kernels import njit
 
-#: Columns of an FFRLS/MFFRLS parameter row; the offset's adds the last five.
+#: Columns of an FFRLS/MFFRLS parameter row (OFFSET_PARAMS: MFFRLSOffset's, five more).
 RLS_PARAMS = ("forgetting", "huber_c", "mass_lower", "mass_upper", "min_speed", "min_excitation", "gate_brake",
               "gate_shifting", "sign_agreement", "residual_var")
 OFFSET_PARAMS = RLS_PARAMS + ("prior_mass_information", "prior_offset_information", "initial_mass",

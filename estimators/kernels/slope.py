@@ -1,4 +1,4 @@
-"""Kernels of the slope filters: :class:`~estimators.slope.filters.SlopeFilter` and :class:`~estimators.slope.imm.IMMCKF`.
+"""Kernels of the slope filters: :class:`~estimators.slope.filters.SlopeFilter` and :class:`~estimators.slope.IMMCKF`.
 
 Packed state of a single filter, rows of ``state[j, :, s]``: v, β, P00, P01,
 P11, previous wheel speed, rejection clock.  Of the IMM: the (5, 2) model
@@ -20,7 +20,7 @@ from estimators.kernels.gaussian import (ckf_predict, ckf_update, compensator, d
                                          law_slope_for)
 from estimators.slope.monitor import MAX_SLOPE_RAD
 
-#: Columns of a single filter's parameter row (see :func:`estimators.kernels.plan` for how they are filled).
+#: Columns of a single filter's parameter row (filled by :mod:`estimators.kernels.families`).
 FILTER_PARAMS = ("linearised", "dynamic", "compensated", "spread_w0", "spread_w1", "q_v", "q_b", "per_second",
                  "r_v", "r_a", "gate_lower", "gate_upper", "reset_threshold_s", "speed_var", "slope_var")
 #: Columns of the IMM's parameter row.

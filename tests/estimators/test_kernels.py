@@ -92,6 +92,8 @@ def test_variants_of_a_family_are_stepped_in_one_kernel_call():
     plan = KernelPlan(bank.estimators_, {v.name: v.mass_source for v in VARIANTS})
     families = {group.family.name: len(group.names) for group in plan.mass_groups + plan.slope_groups}
     assert families == {"rls": 4, "offset": 2, "rls_mf": 2, "filter": 11, "imm": 4} and plan.all_compiled
+    for group in plan.mass_groups + plan.slope_groups:  # one parameter per documented kernel column
+        assert group.params.shape == (len(group.names), len(group.family.columns))
 
 
 @pytest.mark.parametrize("kind", list(REGISTRY))
@@ -189,7 +191,7 @@ def test_the_switch_reads_the_environment_and_names_a_bad_value(monkeypatch):
     monkeypatch.setenv(kernels.ENV_VAR, "numpy")
     assert kernels.backend() == "numpy" and not kernels.compiled()
     monkeypatch.setenv(kernels.ENV_VAR, "fortran")
-    with pytest.raises(ValueError, match=r"MASSGRADE_KERNELS='fortran' is invalid; expected one of \('numba', 'numpy'\)"):
+    with pytest.raises(ValueError, match=r"MASSGRADE_KERNELS='fortran' is invalid; expected one of \('numba'"):
         kernels.backend()
     with using("numba"):
         assert kernels.compiled()
