@@ -16,6 +16,10 @@ bank keeps it (``previous_speed_``) by the rule every slope filter and
 ``rls_mf`` applies to its own ``prev_speed_`` (NaN after a reset, the active
 slots' wheel speed after each step), so all of them hold the same values
 as long as the variants are reset and stepped only through the bank.
+
+On the compiled path (:mod:`estimators.kernels`) the variants of one kernel
+family are stepped in one call (:mod:`estimators.kernels.plan`); variants
+without a kernel (plugins) run their own ``step`` as above.
 """
 
 from __future__ import annotations

@@ -192,7 +192,7 @@ class DynamicModel:
     Attributes
     ----------
     spread_weights : (float, float) or None
-        (w₀, w₁) of Σ c_i²/γ_i = w₀ + w₁ sin²δ, 1/N² (None: compensator off).
+        (w₀, w₁) of Σ c_i²/γ_i = w₀ + w₁ sin²δ (None: compensator off).
     """
 
     name = "dynamic"
