@@ -3,8 +3,8 @@
 The numpy implementations in :mod:`estimators.mass` and :mod:`estimators.slope`
 are the readable reference; the kernels here compute the same arithmetic in
 the same order, one slot at a time, compiled with numba (``cache=True``, so
-each kernel is compiled once per machine and loaded from ``__pycache__``
-afterwards).  Every kernel steps *rows*: row r advances the state of slot
+each kernel is compiled once per machine and version of the kernels, and
+loaded from the cache afterwards, :func:`_cache_dir`).  Every kernel steps *rows*: row r advances the state of slot
 ``slots[r]`` by one step of length ``dt[r]``, for every variant of the
 family at once (state arrays of shape (V, F, S): variants, state rows,
 slots).  A live step is N rows, one per slot; a replay or a user's log is
@@ -20,9 +20,11 @@ equality tests run both paths).
 
 from __future__ import annotations
 
+import hashlib
 import os
 import warnings
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Iterator
 
 #: Environment variable that selects the implementation.
@@ -39,9 +41,36 @@ _override: str | None = None
 _warned = False
 
 
+def _cache_dir() -> str:
+    """numba's cache folder for this version of the kernels.
+
+    numba invalidates a cached kernel only when its own file changes, not when a function or a
+    constant it compiled in from another module does; so the folder is named after a hash of every
+    kernel module and of the modules whose constants they compile in (``GRAVITY``, ``MAX_SLOPE_RAD``).
+    It lies under ``NUMBA_CACHE_DIR`` when set, else beside these files (``~/.cache/massgrade`` when
+    that is not writable).
+    """
+    here = Path(__file__).resolve().parent
+    sources = sorted(here.glob("*.py")) + [here.parent / "base.py", here.parent / "slope" / "monitor.py"]
+    digest = hashlib.sha256(b"".join(path.read_bytes() for path in sources)).hexdigest()[:16]
+    base = os.environ.get("NUMBA_CACHE_DIR") or (
+        str(here / "__pycache__") if os.access(here, os.W_OK) else str(Path.home() / ".cache" / "massgrade"))
+    return os.path.join(base, f"kernels-{digest}")
+
+
 def njit(function):
-    """``numba.njit(cache=True)`` of ``function``; the plain function when numba is missing."""
-    return function if _numba is None else _numba.njit(cache=True)(function)
+    """``numba.njit(cache=True, nogil=True)`` of ``function``, cached in :func:`_cache_dir`; the plain
+    function when numba is missing.
+
+    The kernels touch no Python object, so they release the GIL (replay reads and writes chunks meanwhile).
+    """
+    if _numba is None:
+        return function
+    previous, _numba.config.CACHE_DIR = _numba.config.CACHE_DIR, _cache_dir()
+    try:
+        return _numba.njit(cache=True, nogil=True)(function)
+    finally:
+        _numba.config.CACHE_DIR = previous
 
 
 def backend() -> str:

@@ -44,6 +44,7 @@ import hashlib
 import json
 import shutil
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -150,6 +151,51 @@ def _write_manifest(out_dir: Path, chunks: list[str], rows: int, last_t_s: float
                                     "record_every": 1, "step_s": step_s, "updated_unix_s": round(time.time(), 3)})
 
 
+def _replay_chunk(table: pa.Table, stepper: FrameStepper, step_s: float, code_of: dict[str, int],
+                  checked: list[str], recorded_names: set[str], differing: set[str]) -> pa.Table:
+    """One recorded chunk with its estimates replayed; adds the checked columns that differ to ``differing``."""
+    signals = {name: table[f"sensor.{name}"].to_numpy() for name in SIGNALS + FLAGS}
+    estimates = stepper.step_rows(table["t_s"].to_numpy(), step_s, table["slot"].to_numpy(),
+                                  _truck_codes(table["truck_id"], code_of), signals)
+    for column, values in estimates.items():
+        if column.rpartition(".")[0] in checked and (column not in table.column_names or not np.array_equal(
+                values, table[column].to_numpy(), equal_nan=True)):
+            differing.add(column)  # an output the recording lacks (recorded by older code) differs too
+    replayed = table.select([c for c in table.column_names if c.rpartition(".")[0] not in recorded_names])
+    for column, values in estimates.items():
+        replayed = replayed.append_column(column, pa.array(values))
+    return replayed
+
+
+def _replay_chunks(paths: list[Path], stepper: FrameStepper, out_dir: Path, step_s: float, code_of: dict[str, int],
+                   checked: list[str], recorded_names: set[str]) -> tuple[list[str], int, float | None, set[str]]:
+    """Replay the chunks in order, reading the next one and writing the last one while this one is stepped.
+
+    ``manifest.json`` lists a chunk once it is written.  Returns the chunks written, the rows, the last
+    time and the differing columns.
+    """
+    written, rows, last_t, differing = [], 0, None, set()
+    with ThreadPoolExecutor(max_workers=2) as io:
+        reading = io.submit(pq.read_table, paths[0]) if paths else None
+        writing = None
+        for k, path in enumerate(paths):
+            table = reading.result()
+            if k + 1 < len(paths):
+                reading = io.submit(pq.read_table, paths[k + 1])
+            replayed = _replay_chunk(table, stepper, step_s, code_of, checked, recorded_names, differing)
+            if writing is not None:
+                written.append(writing.result().name)
+                _write_manifest(out_dir, written, rows, last_t, "running", step_s)
+            writing = io.submit(write_parquet, out_dir / STEPS_DIR / path.name, replayed,
+                                use_dictionary=_categorical(replayed))
+            rows += table.num_rows
+            last_t = float(table["t_s"][-1].as_py()) if table.num_rows else last_t
+        if writing is not None:
+            written.append(writing.result().name)
+            _write_manifest(out_dir, written, rows, last_t, "running", step_s)
+    return written, rows, last_t, differing
+
+
 def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
                out_dir: str | Path | None = None) -> ReplayOutcome:
     """Re-run estimator variants on a recorded run's sensor frames into a run-shaped directory.
@@ -190,7 +236,6 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
     step_s, capacity = meta["run"]["step_s"], meta["run"]["capacity"] or len(trucks)
     stepper = FrameStepper(variants, vehicles, capacity)
     checked = checked_variants(variants, recorded)
-    recorded_names = {v.name for v in recorded}
     source = {"run_dir": str(run_dir), "run_id": meta["run_id"], "variants_key": key}
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -204,26 +249,8 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
     _write_manifest(out_dir, [], 0, None, "running", step_s)
 
     t0 = time.perf_counter()
-    written, rows, last_t, differing = [], 0, None, set()
-    for path in chunk_paths(run_dir):
-        table = pq.read_table(path)
-        t = table["t_s"].to_numpy()
-        signals = {name: table[f"sensor.{name}"].to_numpy() for name in SIGNALS + FLAGS}
-        estimates = stepper.step_rows(t, step_s, table["slot"].to_numpy(), _truck_codes(table["truck_id"], code_of),
-                                      signals)
-        for column, values in estimates.items():
-            if column.rpartition(".")[0] in checked and (column not in table.column_names or not np.array_equal(
-                    values, table[column].to_numpy(), equal_nan=True)):
-                differing.add(column)  # an output the recording lacks (recorded by older code) differs too
-        kept = [c for c in table.column_names if c.rpartition(".")[0] not in recorded_names]
-        replayed = table.select(kept)
-        for column, values in estimates.items():
-            replayed = replayed.append_column(column, pa.array(values))
-        write_parquet(out_dir / STEPS_DIR / path.name, replayed, use_dictionary=_categorical(replayed))
-        written.append(path.name)
-        rows += table.num_rows
-        last_t = float(t[-1]) if len(t) else last_t
-        _write_manifest(out_dir, written, rows, last_t, "running", step_s)
+    written, rows, last_t, differing = _replay_chunks(chunk_paths(run_dir), stepper, out_dir, step_s, code_of,
+                                                      checked, {v.name for v in recorded})
     wall_s = time.perf_counter() - t0
     for stale in (out_dir / STEPS_DIR).glob("part-*.parquet"):
         if stale.name not in written:  # from an earlier, longer replay into the same directory
