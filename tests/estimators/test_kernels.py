@@ -209,3 +209,14 @@ def test_without_numba_the_numpy_path_runs_with_one_warning(monkeypatch):
         log = _realistic_log(duration_s=45.0)
         bank = EstimatorBank.default().bind(log.vehicle)
         assert all(bank.step(frame) for frame in log.frames())
+
+
+def test_the_kernel_cache_follows_the_modules_whose_code_and_constants_the_kernels_compile_in(monkeypatch, tmp_path):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    original = kernels._cache_dir()
+    assert original.startswith(str(tmp_path))
+    read_bytes = type(tmp_path).read_bytes
+    for edited in ("gaussian.py", "monitor.py", "base.py"):
+        monkeypatch.setattr(type(tmp_path), "read_bytes",
+                            lambda path, name=edited: read_bytes(path) + (b"#" if path.name == name else b""))
+        assert kernels._cache_dir() != original, edited
