@@ -21,14 +21,12 @@ from weakref import WeakKeyDictionary
 
 import numpy as np
 
+from estimators.bank import TRUE_MASS
 from estimators.base import Estimator
 from estimators.features import FrameFeatures
 from estimators.frame import Frame
 from estimators.kernels.families import FAMILY_OF, Family, Field
 from estimators.kernels.inputs import RowInputs
-
-#: The ``mass_source`` that names the true mass (:data:`estimators.bank.TRUE_MASS`).
-TRUE_MASS = "true"
 
 _PLANS: WeakKeyDictionary = WeakKeyDictionary()
 _ALONE: WeakKeyDictionary = WeakKeyDictionary()
