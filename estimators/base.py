@@ -42,11 +42,12 @@ from __future__ import annotations
 
 import inspect
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, ClassVar, Self
+from typing import TYPE_CHECKING, ClassVar, Mapping, Self
 
 import numpy as np
 
 from estimators.frame import Frame, VehicleParams
+from estimators.vehicle_dynamics import GRAVITY  # noqa: F401  (re-exported: the estimators' standard gravity)
 
 if TYPE_CHECKING:  # features.py builds on this module
     from estimators.features import FrameFeatures
@@ -67,9 +68,6 @@ OUTPUT_KEYS: dict[str, str] = {
 #: The outputs that are bool arrays (the others are float64).
 FLAG_OUTPUTS = ("updated", "gated", "reset")
 
-#: Standard gravity, m/s².
-GRAVITY = 9.80665
-
 
 class Estimator(ABC):
     """A batched estimator over N slots.
@@ -85,6 +83,9 @@ class Estimator(ABC):
     outputs: ClassVar[tuple[str, ...]]
     #: True when :meth:`step` needs ``mass_kg`` (the dynamic slope models).
     needs_mass: ClassVar[bool] = False
+    #: Named hyperparameter sets of this class, {preset: {hyperparameter: value}}
+    #: (the built-in kinds' presets live in :mod:`estimators.presets`).
+    presets: ClassVar[Mapping[str, Mapping[str, object]]] = {}
 
     vehicle_: VehicleParams
 
@@ -112,6 +113,15 @@ class Estimator(ABC):
     @abstractmethod
     def reset(self, slots: np.ndarray) -> None:
         """Give ``slots`` fresh state (new trucks)."""
+
+    def start_trip(self, slots: np.ndarray) -> None:
+        """The trucks in ``slots`` start another trip (new load, same truck).
+
+        By default a fresh start (:meth:`reset`); an estimator that learns a
+        per-truck calibration over trips keeps it here and resets only its
+        per-trip state (the mass).
+        """
+        self.reset(slots)
 
     @abstractmethod
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,

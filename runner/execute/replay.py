@@ -7,7 +7,7 @@ at a time.  With the run's own variants each estimator sees exactly the
 arrays it saw in the run, and the replayed estimates are bit-identical to the
 recorded ones.
 
-The output directory reads like a live run's (:mod:`analysis.rundir.runs`), so
+The output directory reads like a live run's (:mod:`analysis.rundir`), so
 ``massgrade summary``, ``map``, ``conditions`` and ``compare`` work on it::
 
     experiment.json   the run's record with the replayed variants, a new run id
@@ -24,14 +24,14 @@ The output directory reads like a live run's (:mod:`analysis.rundir.runs`), so
     summary.parquet   :func:`analysis.metrics.summary.summarize_run` of the replay
 
 Sensor columns are **copied**, not linked: the replay directory stands on its
-own (the default run's steps take about 200 MB) and stays valid when the
-source run is deleted or re-run.  ``<key>`` is a content hash of the replayed
+own and stays valid when the source run is deleted or re-run (the cost in
+disk space: docs/findings/run_directory.md).  ``<key>`` is a content hash of the replayed
 variants; the default output directory is ``RUN_DIR/replay-<key>``.
 ``run.json`` and ``summary.parquet`` are written last, and an earlier
 replay's are removed first, so a replay stopped half-way leaves no results
 that analysis (or a resuming batch) could take for finished ones.
 
-A replayed variant whose settings (kind, params, mass source) equal those of
+A replayed variant whose settings (kind, params with its preset expanded, mass source) equal those of
 a recorded variant of the same name, and whose mass source is itself such a
 variant (or the true mass), is *checked*: its replayed columns must equal the
 recorded ones bit for bit.
@@ -52,28 +52,29 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from analysis.rundir.runs import chunk_paths, read_json, read_trucks
 from analysis.metrics.summary import summarize_run
-from estimators.bank import TRUE_MASS, VariantSpec
+from analysis.rundir import (
+    CHUNK_GLOB, EXPERIMENT_FILE, SCENARIO_DIR, STEPS_DIR, TRIP_COLUMN, TRUCKS_FILE, chunk_index, chunk_paths, estimate_variant,
+    read_experiment, read_manifest, read_run_record, read_trucks, remove_results, replay_dir_name, sensor_column,
+    vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record, write_summary,
+)
+from estimators.bank import TRUE_MASS, VariantSpec, validate_variants
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
-from estimators.registry import REGISTRY
-from sumo_net.files import write_atomically, write_json, write_parquet
+from estimators.registry import estimator_class
+from sumo_net.fleet import trip_vehicle_id
 from runner.logs.frames import FrameStepper, LogError
-from runner.sim.recorder import MANIFEST, STEPS_DIR
-
-#: Prefix of the default output directory inside the run directory.
-REPLAY_PREFIX = "replay-"
+from sumo_net.files import write_atomically
 
 
 def variants_key(variants: list[VariantSpec]) -> str:
     """Content hash (10 hex digits) of a list of variants: same variants, same key."""
-    blob = json.dumps([dataclasses.asdict(v) for v in variants], sort_keys=True, default=list).encode()
+    blob = json.dumps([v.settings() for v in variants], sort_keys=True, default=list).encode()
     return hashlib.sha256(blob).hexdigest()[:10]
 
 
 def default_out_dir(run_dir: Path, variants: list[VariantSpec]) -> Path:
     """``RUN_DIR/replay-<key>``."""
-    return Path(run_dir) / f"{REPLAY_PREFIX}{variants_key(variants)}"
+    return Path(run_dir) / replay_dir_name(variants_key(variants))
 
 
 def recorded_variants(meta: dict) -> list[VariantSpec]:
@@ -83,11 +84,12 @@ def recorded_variants(meta: dict) -> list[VariantSpec]:
 
 def checked_variants(replayed: list[VariantSpec], recorded: list[VariantSpec]) -> list[str]:
     """Names of the replayed variants that must reproduce the recording (module docstring)."""
-    as_recorded = {v.name: json.dumps(dataclasses.asdict(v), sort_keys=True, default=list) for v in recorded}
+    as_recorded = {v.name: json.dumps(v.settings(), sort_keys=True, default=list) for v in recorded}
+    needs_mass = {spec.name: estimator_class(spec.kind).needs_mass for spec in replayed}
     checked: list[str] = []
-    for spec in sorted(replayed, key=lambda s: REGISTRY[s.kind][0].needs_mass):  # mass sources first
-        same = as_recorded.get(spec.name) == json.dumps(dataclasses.asdict(spec), sort_keys=True, default=list)
-        source_ok = not REGISTRY[spec.kind][0].needs_mass or spec.mass_source in (TRUE_MASS, *checked)
+    for spec in sorted(replayed, key=lambda s: needs_mass[s.name]):  # mass sources first
+        same = as_recorded.get(spec.name) == json.dumps(spec.settings(), sort_keys=True, default=list)
+        source_ok = not needs_mass[spec.name] or spec.mass_source in (TRUE_MASS, *checked)
         if same and source_ok:
             checked.append(spec.name)
     return [v.name for v in replayed if v.name in checked]
@@ -129,51 +131,64 @@ def _copy_file(source: Path, target: Path) -> None:
     write_atomically(target, lambda tmp: shutil.copyfile(source, tmp))
 
 
-def _truck_codes(column: pa.ChunkedArray, code_of: dict[str, int]) -> np.ndarray:
-    """Truck codes (positions in the run's truck table) of a dictionary-encoded ``truck_id`` column."""
-    array = column.combine_chunks()
-    lookup = np.array([code_of[name] for name in array.dictionary.to_pylist()], dtype=np.int64)
-    return lookup[array.indices.to_numpy()]
+def _trip_codes(table: pa.Table, code_of: dict[str, int]) -> np.ndarray:
+    """Trip codes (rows of the run's truck table) of a chunk's rows, from its ``truck_id`` and ``trip`` columns."""
+    array = table["truck_id"].combine_chunks()
+    names = array.dictionary.to_pylist()
+    trucks = array.indices.to_numpy()
+    trips = table[TRIP_COLUMN].to_numpy() if TRIP_COLUMN in table.column_names else np.zeros(len(trucks), int)
+    pairs, inverse = np.unique(np.stack([trucks, trips]), axis=1, return_inverse=True)
+    lookup = np.array([code_of[trip_vehicle_id(names[t], int(k))] for t, k in pairs.T], dtype=np.int64)
+    return lookup[inverse.ravel()]
 
 
-def _categorical(table: pa.Table) -> list[str]:
-    """The dictionary-typed columns (truck, edge): the only ones worth parquet's dictionary encoding.
+def _stepper(meta: dict, trucks, variants: list[VariantSpec]) -> tuple[FrameStepper, dict[str, int]]:
+    """A :class:`FrameStepper` of ``variants`` over the run's trips, and each trip's code (its row in ``trucks``)."""
+    code_of = {str(t): k for k, t in enumerate(trucks["vehicle_id"])}
+    vehicles = {k: {f: float(row.get(vehicle_column(f), np.nan)) for f in VEHICLE_FIELDS}
+                for k, row in enumerate(trucks.to_dict("records"))}
+    truck_of = dict(enumerate(trucks["truck_id"].astype(str)))
+    capacity = meta["run"]["capacity"] or trucks["truck_id"].nunique()
+    return FrameStepper(variants, vehicles, capacity, truck_of), code_of
 
-    Trying it on the float columns (which then fall back to plain encoding) takes most of a write's time.
+
+def _start_out_dir(run_dir: Path, out_dir: Path, record: dict) -> None:
+    """Clear an earlier replay's results, write ``experiment.json``, copy the trucks and the scenario."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    remove_results(out_dir)  # an earlier replay's: not this one's until it ends
+    write_experiment(out_dir, record)
+    _copy_file(run_dir / TRUCKS_FILE, out_dir / TRUCKS_FILE)
+    for path in sorted((run_dir / SCENARIO_DIR).glob("*")):
+        _copy_file(path, out_dir / SCENARIO_DIR / path.name)
+    write_manifest(out_dir, "running", [], 0, None, 1, record["run"]["step_s"])
+
+
+def _replay_chunk(table: pa.Table, stepper: FrameStepper, code_of: dict[str, int], step_s: float,
+                  checked: list[str], recorded_names: set[str]) -> tuple[pa.Table, set[str]]:
+    """One recorded chunk with its estimates replaced by the replayed ones; the checked columns that differ.
+
+    An output the recording lacks (recorded by older code) differs too.
     """
-    return [f.name for f in table.schema if pa.types.is_dictionary(f.type)]
-
-
-def _write_manifest(out_dir: Path, chunks: list[str], rows: int, last_t_s: float | None, status: str,
-                    step_s: float) -> None:
-    """``manifest.json`` in the recorder's layout (:class:`runner.sim.recorder.ChunkedRecorder`)."""
-    write_json(out_dir / MANIFEST, {"status": status, "chunks": chunks, "rows": rows, "last_t_s": last_t_s,
-                                    "record_every": 1, "step_s": step_s, "updated_unix_s": round(time.time(), 3)})
-
-
-def _replay_chunk(table: pa.Table, stepper: FrameStepper, step_s: float, code_of: dict[str, int],
-                  checked: list[str], recorded_names: set[str], differing: set[str]) -> pa.Table:
-    """One recorded chunk with its estimates replayed; adds the checked columns that differ to ``differing``."""
-    signals = {name: table[f"sensor.{name}"].to_numpy() for name in SIGNALS + FLAGS}
+    signals = {name: table[sensor_column(name)].to_numpy() for name in SIGNALS + FLAGS
+               if sensor_column(name) in table.column_names}  # an older recording lacks the optional signals
     estimates = stepper.step_rows(table["t_s"].to_numpy(), step_s, table["slot"].to_numpy(),
-                                  _truck_codes(table["truck_id"], code_of), signals)
-    for column, values in estimates.items():
-        if column.rpartition(".")[0] in checked and (column not in table.column_names or not np.array_equal(
-                values, table[column].to_numpy(), equal_nan=True)):
-            differing.add(column)  # an output the recording lacks (recorded by older code) differs too
-    replayed = table.select([c for c in table.column_names if c.rpartition(".")[0] not in recorded_names])
+                                  _trip_codes(table, code_of), signals)
+    differing = {column for column, values in estimates.items() if estimate_variant(column) in checked and (
+        column not in table.column_names or not np.array_equal(values, table[column].to_numpy(), equal_nan=True))}
+    replayed = table.select([c for c in table.column_names if estimate_variant(c) not in recorded_names])
     for column, values in estimates.items():
         replayed = replayed.append_column(column, pa.array(values))
-    return replayed
+    return replayed, differing
 
 
-def _replay_chunks(paths: list[Path], stepper: FrameStepper, out_dir: Path, step_s: float, code_of: dict[str, int],
+def _replay_chunks(run_dir: Path, stepper: FrameStepper, out_dir: Path, code_of: dict[str, int], step_s: float,
                    checked: list[str], recorded_names: set[str]) -> tuple[list[str], int, float | None, set[str]]:
     """Replay the chunks in order, reading the next one and writing the last one while this one is stepped.
 
     ``manifest.json`` lists a chunk once it is written.  Returns the chunks written, the rows, the last
     time and the differing columns.
     """
+    paths = chunk_paths(run_dir)
     written, rows, last_t, differing = [], 0, None, set()
     with ThreadPoolExecutor(max_workers=2) as io:
         reading = io.submit(pq.read_table, paths[0]) if paths else None
@@ -182,17 +197,17 @@ def _replay_chunks(paths: list[Path], stepper: FrameStepper, out_dir: Path, step
             table = reading.result()
             if k + 1 < len(paths):
                 reading = io.submit(pq.read_table, paths[k + 1])
-            replayed = _replay_chunk(table, stepper, step_s, code_of, checked, recorded_names, differing)
+            replayed, differ = _replay_chunk(table, stepper, code_of, step_s, checked, recorded_names)
             if writing is not None:
-                written.append(writing.result().name)
-                _write_manifest(out_dir, written, rows, last_t, "running", step_s)
-            writing = io.submit(write_parquet, out_dir / STEPS_DIR / path.name, replayed,
-                                use_dictionary=_categorical(replayed))
+                written.append(writing.result())
+                write_manifest(out_dir, "running", written, rows, last_t, 1, step_s)
+            writing = io.submit(write_chunk, out_dir, chunk_index(path.name), replayed)
+            differing |= differ
             rows += table.num_rows
             last_t = float(table["t_s"][-1].as_py()) if table.num_rows else last_t
         if writing is not None:
-            written.append(writing.result().name)
-            _write_manifest(out_dir, written, rows, last_t, "running", step_s)
+            written.append(writing.result())
+            write_manifest(out_dir, "running", written, rows, last_t, 1, step_s)
     return written, rows, last_t, differing
 
 
@@ -217,55 +232,42 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
         The run was recorded with ``record_every`` > 1, or ``out_dir`` is the run directory.
     """
     run_dir = Path(run_dir)
-    meta = read_json(run_dir, "experiment.json")
+    meta = read_experiment(run_dir)
     every = meta["run"]["record_every"]
     if every != 1:
         raise LogError(f"{run_dir}: experiment.json: [run] record_every = {every}: only one step in {every} "
                        "was recorded; replaying needs every step (record_every = 1)")
     recorded = recorded_variants(meta)
+    if variants is None:  # the run's own: their kinds must resolve here too (plugins from this directory)
+        validate_variants(recorded, f"{run_dir / EXPERIMENT_FILE}: estimators")
     variants = list(variants) if variants is not None else recorded
     out_dir = Path(out_dir) if out_dir is not None else default_out_dir(run_dir, variants)
     if out_dir.resolve() == run_dir.resolve():
         raise LogError(f"--out {out_dir}: is the run directory being replayed; give another directory")
     key = variants_key(variants)
     run_id = f"{meta['run_id']}-replay-{key}"
-    trucks = read_trucks(run_dir)
-    code_of = {str(t): k for k, t in enumerate(trucks["truck_id"])}
-    vehicles = {code_of[str(row["truck_id"])]: {f: float(row[f"vehicle.{f}"]) for f in VEHICLE_FIELDS}
-                for row in trucks.to_dict("records")}
-    step_s, capacity = meta["run"]["step_s"], meta["run"]["capacity"] or len(trucks)
-    stepper = FrameStepper(variants, vehicles, capacity)
+    stepper, code_of = _stepper(meta, read_trucks(run_dir), variants)
     checked = checked_variants(variants, recorded)
     source = {"run_dir": str(run_dir), "run_id": meta["run_id"], "variants_key": key}
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for finished in ("summary.parquet", "run.json"):  # an earlier replay's results: not this one's until it ends
-        (out_dir / finished).unlink(missing_ok=True)
-    write_json(out_dir / "experiment.json", {**meta, "run_id": run_id, "replay": source,
-                                             "estimators": [dataclasses.asdict(v) for v in variants]})
-    _copy_file(run_dir / "trucks.parquet", out_dir / "trucks.parquet")
-    for path in sorted((run_dir / "scenario").glob("*")):
-        _copy_file(path, out_dir / "scenario" / path.name)
-    _write_manifest(out_dir, [], 0, None, "running", step_s)
+    step_s = meta["run"]["step_s"]
+    _start_out_dir(run_dir, out_dir, {**meta, "run_id": run_id, "replay": source,
+                                      "estimators": [dataclasses.asdict(v.resolved()) for v in variants]})
 
     t0 = time.perf_counter()
-    written, rows, last_t, differing = _replay_chunks(chunk_paths(run_dir), stepper, out_dir, step_s, code_of,
-                                                      checked, {v.name for v in recorded})
+    written, rows, last_t, differing = _replay_chunks(run_dir, stepper, out_dir, code_of, step_s, checked,
+                                                      {v.name for v in recorded})
     wall_s = time.perf_counter() - t0
-    for stale in (out_dir / STEPS_DIR).glob("part-*.parquet"):
+    for stale in (out_dir / STEPS_DIR).glob(CHUNK_GLOB):
         if stale.name not in written:  # from an earlier, longer replay into the same directory
             stale.unlink()
-    status = read_json(run_dir, MANIFEST)["status"]
-    outcome = ReplayOutcome(out_dir, run_id, rows, wall_s, checked,
-                            [c for c in stepper.columns if c in differing])
-    _write_manifest(out_dir, written, rows, last_t, status, step_s)
-    run_record = read_json(run_dir, "run.json")
-    write_json(out_dir / "run.json", {
-        **run_record, "run_id": run_id, "status": status,
+    status = read_manifest(run_dir)["status"]
+    outcome = ReplayOutcome(out_dir, run_id, rows, wall_s, checked, [c for c in stepper.columns if c in differing])
+    write_manifest(out_dir, status, written, rows, last_t, 1, step_s)
+    write_run_record(out_dir, {
+        **read_run_record(run_dir), "run_id": run_id, "status": status,
         "replay": {**source, "truck_steps": rows, "wall_s": round(wall_s, 3),
                    "truck_steps_per_s": round(outcome.truck_steps_per_s, 1),
                    "checked_variants": checked, "differing_columns": outcome.differing},
     })
-    summary = summarize_run(out_dir)
-    write_parquet(out_dir / "summary.parquet", pa.Table.from_pandas(summary, preserve_index=False))
+    write_summary(out_dir, summarize_run(out_dir))
     return outcome

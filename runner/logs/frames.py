@@ -25,34 +25,22 @@ would, so the estimates are the same bits.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
-import pandas as pd
 
+from analysis.rundir import estimate_column
 from estimators.bank import EstimatorBank, VariantSpec
 from estimators.base import FLAG_OUTPUTS
 from estimators.features import FrameFeatures
-from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS, Frame, VehicleParams
+from estimators.frame import FLAGS, OPTIONAL_SIGNALS, SIGNALS, VEHICLE_FIELDS, Frame, VehicleParams
 from estimators.kernels import compiled
 from estimators.kernels.inputs import RowInputs, kernel_array
 from estimators.kernels.plan import rows_supported, step_rows
 
+
 class LogError(ValueError):
     """A log, a vehicle file or a run to replay is invalid; the message names file, column or key, and value."""
-
-
-def read_table(path: str | Path) -> pd.DataFrame:
-    """A CSV or parquet file as a DataFrame (by suffix)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"file not found: {path}")
-    if path.suffix == ".parquet":
-        return pd.read_parquet(path)
-    if path.suffix == ".csv":
-        return pd.read_csv(path)
-    raise LogError(f"{path}: unknown file type {path.suffix!r} (use .csv or .parquet)")
 
 
 class FrameStepper:
@@ -63,10 +51,13 @@ class FrameStepper:
     variants : sequence of VariantSpec
         The estimator variants (validated by the bank).
     vehicles : mapping
-        ``truck -> {vehicle field: value}`` (:data:`estimators.frame.VEHICLE_FIELDS`),
-        for every truck code the rows will name.
+        ``trip -> {vehicle field: value}`` (:data:`estimators.frame.VEHICLE_FIELDS`),
+        for every trip code the rows will name.
     capacity : int
         Slots of the fleet axis.
+    trucks : mapping, optional
+        ``trip -> truck``: a trip that follows one of the same truck in its slot
+        starts a trip (:meth:`EstimatorBank.start_trip`) instead of a reset.
 
     Attributes
     ----------
@@ -78,18 +69,26 @@ class FrameStepper:
         (the order a live run records them in).
     """
 
-    def __init__(self, variants: Sequence[VariantSpec], vehicles: Mapping[int, Mapping[str, float]], capacity: int):
+    def __init__(self, variants: Sequence[VariantSpec], vehicles: Mapping[int, Mapping[str, float]], capacity: int,
+                 trucks: Mapping[int, str] | None = None):
         self.vehicles = vehicles
+        self.trucks = trucks or {}
         self.vehicle = VehicleParams.empty(capacity)
         self.bank = EstimatorBank(variants).bind(self.vehicle)
+        self._column_of = {variant: {output: estimate_column(variant, output) for output in est.outputs}
+                           for variant, est in self.bank.estimators_.items()}
         self.columns = {
-            f"{variant}.{output}": np.dtype(bool) if output in FLAG_OUTPUTS else np.dtype(np.float64)
-            for variant, est in self.bank.estimators_.items() for output in est.outputs
+            column: np.dtype(bool) if output in FLAG_OUTPUTS else np.dtype(np.float64)
+            for outputs in self._column_of.values() for output, column in outputs.items()
         }
         self._owner = np.full(capacity, -1, dtype=np.int64)
         self._codes = np.array(sorted(vehicles), dtype=np.int64)
         self._constants = {name: np.array([vehicles[code].get(name, np.nan) for code in self._codes], dtype=float)
                            for name in VEHICLE_FIELDS}
+
+    def _same_truck(self, previous: int, code: int) -> bool:
+        """Whether trip ``code`` continues the truck of trip ``previous`` in its slot (-1: the slot was empty)."""
+        return previous >= 0 and self.trucks.get(previous, previous) == self.trucks.get(code, code)
 
     def step_rows(
         self,
@@ -113,7 +112,8 @@ class FrameStepper:
             Truck code of each row, a key of ``vehicles``.
         signals : mapping
             One (R,) array per name of :data:`~estimators.frame.SIGNALS` (float, NaN = missing)
-            and :data:`~estimators.frame.FLAGS` (bool).
+            and :data:`~estimators.frame.FLAGS` (bool); an absent optional signal
+            (:data:`~estimators.frame.OPTIONAL_SIGNALS`) is missing throughout.
 
         Returns
         -------
@@ -133,31 +133,46 @@ class FrameStepper:
             at, codes = slot[start:end], truck[start:end]
             new = self._owner[at] != codes
             if new.any():
+                previous = self._owner[at[new]]
+                next_trip = np.array([self._same_truck(int(p), int(c)) for p, c in zip(previous, codes[new])],
+                                     dtype=bool)
                 for s, code in zip(at[new], codes[new]):
                     self.vehicle.assign(np.array([s]), **self.vehicles[code])
                 self._owner[at[new]] = codes[new]
-                self.bank.reset(at[new])
+                self.bank.reset(at[new][~next_trip])
+                self.bank.start_trip(at[new][next_trip])
             frame = Frame.empty(n_slots, float(dt[start]))  # fresh arrays each step, as the runner's sensors give
             frame.t_s = float(t_s[start])
             frame.active[at] = True
             for name in SIGNALS + FLAGS:
-                getattr(frame, name)[at] = signals[name][start:end]
+                if name in signals or name not in OPTIONAL_SIGNALS:
+                    getattr(frame, name)[at] = signals[name][start:end]
             for variant, outputs in self.bank.step(frame).items():
                 for output, values in outputs.items():
-                    out[f"{variant}.{output}"][start:end] = values[at]
+                    out[self._column_of[variant][output]][start:end] = values[at]
         return out
 
-    def _admissions(self, slot: np.ndarray, truck: np.ndarray) -> np.ndarray:
-        """Rows whose truck differs from the slot's previous one (a truck entering it); updates the owners."""
+    def _admissions(self, slot: np.ndarray, truck: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows whose trip differs from the slot's previous one (a trip entering it), and of those the ones
+        continuing the truck of that previous trip (:meth:`_same_truck`); updates the owners."""
         order = np.argsort(slot, kind="stable")
-        by_slot, trucks = slot[order], truck[order]
+        by_slot, trips = slot[order], truck[order]
         first = np.r_[True, by_slot[1:] != by_slot[:-1]]
-        previous = np.where(first, self._owner[by_slot], np.r_[-1, trucks[:-1]])
-        new = np.empty(len(slot), dtype=bool)
-        new[order] = previous != trucks
+        previous = np.where(first, self._owner[by_slot], np.r_[-1, trips[:-1]])
+        new, next_trip = np.empty(len(slot), dtype=bool), np.zeros(len(slot), dtype=bool)
+        new[order] = previous != trips
+        for row in np.flatnonzero(new[order]):
+            next_trip[order[row]] = self._same_truck(int(previous[row]), int(trips[row]))
         last = np.r_[by_slot[1:] != by_slot[:-1], True]
-        self._owner[by_slot[last]] = trucks[last]
-        return new
+        self._owner[by_slot[last]] = trips[last]
+        return new, next_trip
+
+    def _admit(self, slot: np.ndarray, truck: np.ndarray, admitted: np.ndarray, next_trip: np.ndarray) -> None:
+        """The trips of rows ``admitted`` enter their slots: constants, then a reset or a trip start."""
+        for row in admitted:
+            self.vehicle.assign(slot[row:row + 1], **self.vehicles[truck[row]])
+        self.bank.reset(slot[admitted[~next_trip[admitted]]])
+        self.bank.start_trip(slot[admitted[next_trip[admitted]]])
 
     def _step_series(self, starts: np.ndarray, dt: np.ndarray, slot: np.ndarray, truck: np.ndarray,
                      signals: Mapping[str, np.ndarray], out: dict[str, np.ndarray]) -> None:
@@ -165,22 +180,19 @@ class FrameStepper:
         n_rows = len(slot)
         step_of_row = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n_rows]))
         dt_rows = dt[starts][step_of_row]  # a step's frame takes its first row's Δt
-        new = self._admissions(slot, truck)
+        new, next_trip = self._admissions(slot, truck)
         bounds = np.unique(np.r_[0, starts[np.unique(step_of_row[new])], n_rows])
         constants = {name: values[np.searchsorted(self._codes, truck)] for name, values in self._constants.items()}
         for start, end in zip(bounds[:-1], bounds[1:]):
-            admitted = start + np.flatnonzero(new[start:end])
-            for row in admitted:
-                self.vehicle.assign(slot[row:row + 1], **self.vehicles[truck[row]])
-            self.bank.reset(slot[admitted])
+            self._admit(slot, truck, start + np.flatnonzero(new[start:end]), next_trip)
             rows = slice(start, end)
             frame = Frame(t_s=np.nan, dt_s=np.nan, active=np.ones(end - start, dtype=bool),
                           **{name: kernel_array(signals[name][rows], bool if name in FLAGS else np.float64)
-                             for name in SIGNALS + FLAGS})
+                             for name in SIGNALS + FLAGS if name in signals or name not in OPTIONAL_SIGNALS})
             vehicle = VehicleParams(**{name: values[rows] for name, values in constants.items()})
             inputs = RowInputs(FrameFeatures(frame, vehicle), slot[rows], dt_rows[rows], vehicle.mass_true_kg)
             for variant, outputs in step_rows(self.bank, inputs).items():
                 for output, values in outputs.items():
-                    out[f"{variant}.{output}"][rows] = values
+                    out[self._column_of[variant][output]][rows] = values
             last = end - 1 - np.unique(slot[rows][::-1], return_index=True)[1]
             self.bank.previous_speed_[slot[last]] = frame.wheel_speed_mps[last - start]

@@ -1,42 +1,11 @@
-"""``massgrade paper``: the paper's experiments on this bench, tabulated against the paper.
+"""The paper's cases on this bench: the published values, the experiments, the figures to redraw.
 
 Liu 2025 (World Electric Vehicle Journal 16(3):172, §5) tests its estimators on
 a 6 t truck with 0 / 3000 / 5000 kg of load in TruckSim.  The bench's versions
-of its cases are the experiment files ``runner/experiments/paper_<case>_<sensors>.toml``
-(cases :data:`PAPER_CASES`, sensor settings :data:`SENSOR_SETTINGS`).
-:func:`run_paper` runs them with :mod:`runner.execute.batch` (so a stopped run
-resumes) and :func:`paper_tables` turns the pooled summary into one table per
-case: rows (sensors, load), columns the bench's per-truck RMSE of each
-estimator next to the paper's published value, then ratios of RMSEs,
-
-.. math::
-
-    \\rho_{A/B} = \\mathrm{RMSE}_A / \\mathrm{RMSE}_B ,
-
-below 1 where A is better: MFFRLS/FFRLS (the paper's claim: MFFRLS better)
-and IMM-CKF against each single-model CKF (the paper's claim: about 3 %
-better than the better single filter).  Each truck of a run carries one load,
-so a row's RMSE is that truck's ``rmse`` of :mod:`analysis.metrics.summary`: kg for
-mass, degrees for slope, after the experiment's scoring warm-up.
-
-Files of :func:`run_paper` (beside the batch's run directories):
-
-* ``paper_tables.csv`` -- the long table of :func:`long_table`: one row per
-  (table, sensors, load, estimator) with the columns :data:`LONG_COLUMNS`
-  (``table``, ``load_kg``, ``estimator``, ``rmse``, ``paper_rmse``, ``unit``)
-  first, then :data:`EXTRA_COLUMNS` (``sensors``, ``case``, ``truck_id``,
-  ``run_id``).  Every case runs with both sensor settings, so a
-  (table, load, estimator) has two rows; the ``paperlike`` one is the
-  paper's condition.  ``paper_rmse`` is empty where the paper gives no
-  number (the bench's extra variants, the straight-grade case).
-* ``paper_tables.md`` -- the tables shaped like the paper's (rows loads,
-  the bench's RMSE beside the published one, ratios).
-* ``figures/fig<NN>_*.png`` -- the counterparts of the paper's figures
-  (:data:`PAPER_FIGURES`, drawn by :mod:`runner.paper.figures` from the
-  paper-like runs).
-* ``paper_report.md`` -- :mod:`runner.paper.report`: each table against the
-  paper, where and why they differ (from :mod:`runner.paper.diagnostics`),
-  and the figures.
+of its cases are the experiment files ``runner/paper/experiments/paper_<case>_<sensors>.toml``
+(cases :data:`PAPER_CASES`, sensor settings :data:`SENSOR_SETTINGS`);
+:mod:`runner.paper.tables` tabulates their results against the published ones
+and :mod:`runner.paper.run` runs them, draws the figures and writes the report.
 """
 
 from __future__ import annotations
@@ -45,15 +14,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
 
-from runner.paper.diagnostics import mass_diagnostics, slope_diagnostics
-from runner.paper.figures import mass_figure, mode_figure, slope_figure, truck_with_load
-from sumo_net.files import write_text_atomic
-from runner.execute.batch import plan_batch, run_batch
-from runner.paper.report import report_markdown
-from sumo_net.files import write_csv_atomic
 
 #: Liu 2025, Table 3: mass RMSE (kg) under micro-acceleration, by load (kg).
 PAPER_TABLE_3 = {
@@ -174,7 +135,7 @@ class PaperFigure:
 
 
 _PAPER_PARAMETERS = "the paper's parameters"
-_TUNED = "tuned for 10 Hz (estimators/tuned.py)"
+_TUNED = "tuned for 10 Hz (preset \"tuned\", estimators/presets.py)"
 _TURNING_ROAD = ("The paper draws Figs. 10-13 on a road of continuous turning up- and downhill; the bench has no "
                  "such road of its own and draws them from the coupled road (its turns are the unshaded "
                  "stretches). The bottom panel is the wheel angle (the paper's Fig. {angle}). ")
@@ -261,198 +222,3 @@ def experiment_paths(cases: tuple[PaperCase, ...] = PAPER_CASES) -> list[Path]:
     folder = resources.files("runner.paper.experiments")
     return [Path(str(folder.joinpath(f"{experiment_name(c.case, s)}.toml"))) for c in cases for s in SENSOR_SETTINGS]
 
-
-def _paper_value(case: PaperCase, load: float, estimator: str) -> float:
-    return (case.paper or {}).get(load, {}).get(estimator, np.nan)
-
-
-def case_rows(summary: pd.DataFrame, case: PaperCase) -> pd.DataFrame:
-    """The summary rows of the case's runs, quantity and estimators, with a ``sensors`` column.
-
-    A row's run is told by its ``run_id`` = ``<experiment name>-<hash>``.
-    """
-    names = {experiment_name(case.case, s): s for s in SENSOR_SETTINGS}
-    summary = summary.reset_index(drop=True)
-    experiment = summary["run_id"].str.rsplit("-", n=1).str[0]
-    return summary[experiment.isin(names) & (summary["quantity"] == case.quantity)
-                   & summary["estimator"].isin(case.estimators)].assign(sensors=experiment.map(names))
-
-
-def case_table(summary: pd.DataFrame, case: PaperCase) -> pd.DataFrame:
-    """One paper table from a pooled summary.
-
-    Parameters
-    ----------
-    summary : DataFrame
-        Summary rows (:mod:`analysis.metrics.summary` columns) of the case's runs,
-        ``run_id`` = ``<experiment name>-<hash>``.
-    case : PaperCase
-
-    Returns
-    -------
-    DataFrame
-        Index (sensors, load_kg); per estimator the bench's RMSE and, where
-        the paper has it, ``"<estimator> (paper)"``; per ratio A/B the bench's
-        RMSE_A / RMSE_B and ``"A/B (paper)"``.
-
-    Raises
-    ------
-    ValueError
-        A run holds two trucks with the same load (a row would be ambiguous).
-    """
-    rows = case_rows(summary, case)
-    duplicated = rows.duplicated(["sensors", "load_kg", "estimator"])
-    if duplicated.any():
-        first = rows[duplicated].iloc[0]
-        raise ValueError(f"case {case.case!r}: run {first['run_id']} has several trucks with load_kg = "
-                         f"{float(first['load_kg'])!r}; the paper's tables need one truck per load")
-    bench = rows.pivot(index=["sensors", "load_kg"], columns="estimator", values="rmse")
-    order = [s for s in SENSOR_SETTINGS if s in bench.index.get_level_values("sensors")]
-    bench = bench.reindex(pd.MultiIndex.from_product(
-        [order, sorted(bench.index.get_level_values("load_kg").unique())], names=["sensors", "load_kg"]))
-    loads = bench.index.get_level_values("load_kg")
-    table = pd.DataFrame(index=bench.index)
-    for estimator in case.estimators:
-        table[estimator] = bench[estimator] if estimator in bench else np.nan
-        if any(estimator in values for values in (case.paper or {}).values()):
-            table[f"{estimator} (paper)"] = [_paper_value(case, load, estimator) for load in loads]
-    for a, b in case.ratios:
-        table[f"{a}/{b}"] = table[a] / table[b]
-        if f"{a} (paper)" in table and f"{b} (paper)" in table:
-            table[f"{a}/{b} (paper)"] = table[f"{a} (paper)"] / table[f"{b} (paper)"]
-    return table
-
-
-def paper_tables(summary: pd.DataFrame, cases: tuple[PaperCase, ...] = PAPER_CASES) -> dict[str, pd.DataFrame]:
-    """The table of each case (:func:`case_table`), keyed by the case's title."""
-    return {case.title: case_table(summary, case) for case in cases}
-
-
-def _format(x: float) -> str:
-    if not np.isfinite(x):
-        return "—"
-    return f"{x:.3f}" if abs(x) < 10 else f"{x:.0f}"
-
-
-def tables_markdown(tables: dict[str, pd.DataFrame]) -> str:
-    """The tables as Markdown, one section per paper table, the paper cited once."""
-    lines = ["# Liu 2025 (WEVJ 16(3):172) on the massgrade bench", "",
-             "RMSE per truck after the scoring warm-up; `(paper)` = the published value; "
-             "`A/B` = RMSE_A / RMSE_B (< 1: A better).", ""]
-    for title, table in tables.items():
-        flat = table.reset_index()
-        lines += [f"## {title}", "", "| " + " | ".join(flat.columns) + " |",
-                  "|" + "---|" * len(flat.columns)]
-        for _, row in flat.iterrows():
-            cells = [row["sensors"], f"{row['load_kg']:.0f}"] + [_format(v) for v in row.iloc[2:]]
-            lines.append("| " + " | ".join(cells) + " |")
-        lines.append("")
-    return "\n".join(lines)
-
-
-def long_table(summary: pd.DataFrame, cases: tuple[PaperCase, ...] = PAPER_CASES) -> pd.DataFrame:
-    """The bench's RMSE beside the paper's, one row per (table, sensors, load, estimator).
-
-    Parameters
-    ----------
-    summary : DataFrame
-        Summary rows of the cases' runs (as :func:`case_table`).
-    cases : tuple of PaperCase
-
-    Returns
-    -------
-    DataFrame
-        Columns :data:`LONG_COLUMNS` then :data:`EXTRA_COLUMNS`; rows in
-        table order, then sensors (:data:`SENSOR_SETTINGS`), load and the
-        case's estimator order.  ``rmse`` is the truck's summary ``rmse``
-        (NaN for an estimator the run lacks), ``paper_rmse`` the published
-        value or NaN.
-
-    Raises
-    ------
-    ValueError
-        As :func:`case_table`.
-    """
-    parts = []
-    for case in cases:
-        table = case_table(summary, case)
-        trucks = (case_rows(summary, case).drop_duplicates(["sensors", "load_kg"])
-                  .set_index(["sensors", "load_kg"])[["truck_id", "run_id"]])
-        for (sensors, load), row in table.iterrows():
-            for estimator in case.estimators:
-                parts.append({"table": case.table, "load_kg": load, "estimator": estimator,
-                              "rmse": row[estimator], "paper_rmse": _paper_value(case, load, estimator),
-                              "unit": case.unit, "sensors": sensors, "case": case.case,
-                              "truck_id": trucks.loc[(sensors, load), "truck_id"],
-                              "run_id": trucks.loc[(sensors, load), "run_id"]})
-    return pd.DataFrame(parts, columns=list(LONG_COLUMNS + EXTRA_COLUMNS))
-
-
-def draw_figures(run_dirs: dict[str, Path], out_dir: Path,
-                 figures: tuple[PaperFigure, ...] = PAPER_FIGURES) -> dict[str, Path]:
-    """Draw the figures whose case has a :data:`FIGURE_SENSORS` run in ``run_dirs`` ({case: run dir}).
-
-    Returns
-    -------
-    dict
-        {figure file: written path}, in :data:`PAPER_FIGURES` order.
-    """
-    written = {}
-    for figure in figures:
-        if figure.case not in run_dirs:
-            continue
-        run_dir, path = run_dirs[figure.case], Path(out_dir) / figure.file
-        truck_id = truck_with_load(run_dir, figure.load_kg)
-        reference = f"Fig. {figure.number} on the bench" if figure.number is not None else "Bench figure"
-        title = f"{reference}: case {figure.case}, {figure.load_kg:.0f} kg load, {FIGURE_SENSORS} sensors"
-        variants = list(figure.panels[0][1])
-        if figure.kind == "mass":
-            written[figure.file] = mass_figure(run_dir, truck_id, variants, title, path)
-        elif figure.kind == "modes":
-            written[figure.file] = mode_figure(run_dir, truck_id, variants, title, path)
-        else:
-            panels = [(heading, list(names)) for heading, names in figure.panels]
-            written[figure.file] = slope_figure(run_dir, truck_id, panels, title, path)
-    return written
-
-
-def case_diagnostics(case: PaperCase, run_dir: Path) -> pd.DataFrame:
-    """:func:`runner.paper.diagnostics.mass_diagnostics` (mass) or ``slope_diagnostics`` of a case's run."""
-    if case.quantity == "mass":
-        return mass_diagnostics(run_dir, [e for e in case.estimators if e in ("ffrls", "mffrls")])
-    return slope_diagnostics(run_dir, list(case.estimators))
-
-
-def run_paper(out_dir: str | Path, workers: int = 2, cases: tuple[PaperCase, ...] = PAPER_CASES) -> pd.DataFrame:
-    """Run the paper's experiments (runs already complete are kept) and write tables, figures and report.
-
-    Parameters
-    ----------
-    out_dir : path
-        Batch directory: one run directory per experiment, the pooled
-        ``summary.parquet``, ``paper_tables.csv``, ``paper_tables.md``,
-        ``figures/`` and ``paper_report.md`` (module docstring).
-    workers : int
-        Worker processes (one SUMO each).
-    cases : tuple of PaperCase
-        Which cases (default all, :func:`select_cases`).
-
-    Returns
-    -------
-    DataFrame
-        :func:`long_table`, as written to ``paper_tables.csv``.
-    """
-    out_dir = Path(out_dir)
-    items = plan_batch([str(p) for p in experiment_paths(cases)], None, out_dir)
-    summary = run_batch(items, out_dir, workers=workers)
-    run_dirs = {item.experiment.name: item.run_dir for item in items}
-    frame = long_table(summary, cases)
-    write_csv_atomic(frame, out_dir / "paper_tables.csv")
-    write_text_atomic(out_dir / "paper_tables.md", tables_markdown(paper_tables(summary, cases)))
-    figure_runs = {c.case: run_dirs[experiment_name(c.case, FIGURE_SENSORS)] for c in cases}
-    figures = draw_figures(figure_runs, out_dir / "figures")
-    diagnostics = {(c.case, s): case_diagnostics(c, run_dirs[experiment_name(c.case, s)])
-                   for c in cases for s in SENSOR_SETTINGS}
-    shown = [f for f in PAPER_FIGURES if f.file in figures]
-    write_text_atomic(out_dir / "paper_report.md", report_markdown(frame, cases, diagnostics, shown, "figures"))
-    return frame

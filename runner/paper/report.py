@@ -124,9 +124,9 @@ def _mass_reasons(case: str, paperlike: pd.DataFrame, realistic: pd.DataFrame) -
         f"**Unmodelled rotating mass.** Before the first outlier (after the warm-up) FFRLS is biased by "
         f"{_span(p['ffrls.bias_before_outlier_kg'], 'kg')} kg and MFFRLS by "
         f"{_span(p['mffrls.bias_before_outlier_kg'], 'kg')} kg with paper-like sensors. The plant accelerates "
-        f"its wheels and driveline too (m_eff = (1 + δ) m, δ = rotating-mass factor of the class), which the "
-        f"paper's regression y = m φ does not model; over the samples MFFRLS used that alone predicts "
-        f"Δm_δ = δ m Σ v̇φ / Σ φ² = {_span(p['inertia_bias_kg'], 'kg')} kg (loads "
+        f"its wheels, engine and gearbox too (m + m_rot(i_g), the rotating mass reflected through the engaged "
+        f"gear), which the paper's regression y = m φ does not model; over the samples MFFRLS used that alone "
+        f"predicts Δm_rot = Σ m_rot v̇φ / Σ φ² = {_span(p['inertia_bias_kg'], 'kg')} kg (loads "
         f"{', '.join(f'{x:.0f}' for x in p['load_kg'])} kg), growing with the mass.",
     ]
     if case == "mass_micro":
@@ -191,7 +191,7 @@ def _slope_reasons(case_frame: pd.DataFrame, paperlike: pd.DataFrame) -> list[st
         f"{clean['speed_rate_noise_var_m2ps4'] / PAPER_SPEED_RATE_VARIANCE:.0f} times the paper's "
         f"R₂ = {PAPER_SPEED_RATE_VARIANCE:g}: the filters trust it too much and carry its noise into β "
         f"(the paper does not state its sampling rate; the variance grows as 1/Δt²). With Q and R for 10 Hz "
-        f"(estimators/tuned.py) they reach {_span(bench.loc[tuned], digits=2)}° (realistic sensors: "
+        f"(preset \"tuned\", estimators/presets.py) they reach {_span(bench.loc[tuned], digits=2)}° (realistic sensors: "
         f"{_span(realistic.loc[tuned], digits=2)}°), the paper's level (0.30–0.35° for dynamic and IMM).",
     ]
     if len(turning) and len(straight):
@@ -217,8 +217,8 @@ def _slope_reasons(case_frame: pd.DataFrame, paperlike: pd.DataFrame) -> list[st
             f"(tuned: {straight['imm_ckf_tuned.p_kinematic_mean']:.2f} / "
             f"{turning['imm_ckf_tuned.p_kinematic_mean']:.2f}); the paper's Fig. 16 has the kinematic model far "
             f"ahead on straights. Both models predict the same z = [v_w, v̇_w], and each model's β random walk "
-            f"absorbs its model error within seconds, so the innovations carry no mode evidence (the IMMCKF "
-            f"docstring in estimators/slope.py gives the measured grid). While braking "
+            f"absorbs its model error within seconds, so the innovations carry no mode evidence "
+            f"(docs/findings/imm_modes.md gives the measured grid). While braking "
             f"({braking['n_samples'] / total:.0%} of the samples, downhill) the dynamic model has no traction "
             f"input and is not updated, and μ relaxes toward the Markov chain's stationary value (1/3 kinematic "
             f"for the paper's transition matrix): the flat stretches of Fig. 16.")

@@ -7,7 +7,7 @@ One step of :func:`simulate` does, for every truck on the road at once::
     reading = FleetReader.read()             # speed, slope, heading, 3-D position, edge
     plant.step(SUMO's speed) / sync_speed    # torque, gear, brake that produce it
     FleetReader.write_speed_bounds(...)      # the most the truck can reach next step
-    lateral.step → sensors.read → faults.apply → Frame
+    lateral.yaw_rate → plant.step (with the lateral terms) → sensors.read → faults.apply → Frame
     bank.step(frame)                         # every estimator variant on the same frame
     recorder.add(...)                        # truth, readings, estimates
 
@@ -32,8 +32,6 @@ writes the buffered rows as a last chunk and marks the manifest
 
 from __future__ import annotations
 
-import json
-import pickle
 import signal
 import threading
 import time
@@ -47,32 +45,20 @@ import numpy as np
 from tqdm import tqdm
 
 from estimators.bank import EstimatorBank
-from estimators.base import FLAG_OUTPUTS
-from estimators.frame import FLAGS, SIGNALS, Frame, VehicleParams
+from estimators.frame import VehicleParams
 from runner.experiment.schema import Experiment
-from runner.truck.faults import FaultInjector
-from runner.truck.lateral import LateralModel, LateralState, heading_from_sumo_angle
-from runner.truck.plant import PlantState, TruckPlant
-from sumo_net.files import write_atomically
-from runner.sim.recorder import MANIFEST, ChunkedRecorder
-from runner.truck.sensors import SensorSuite
+from runner.sim.checkpoints import resume_loop, save_checkpoint
+from runner.sim.recorder import ChunkedRecorder
 from runner.sim.slots import SlotTable
-from runner.truck.vehicle import nominal_vehicle
+from runner.sim.step_record import record_values, recorded_columns
 from runner.sim.sumo_io import FleetReader, SumoTrouble, close_simulation, start_simulation
-from sumo_net.fleet import FleetEntry
-
-#: Folder of a run's checkpoints.
-CHECKPOINT_DIR = "checkpoint"
-#: Plant truth recorded as ``true.<name>``.
-PLANT_TRUTH = (
-    "speed_mps", "accel_mps2", "engine_torque_Nm", "engine_speed_rpm", "gear_ratio", "traction_force_N",
-    "brake_force_N", "wheel_power_W", "mass_kg",
-)
-#: Lateral truth recorded as ``true.<name>``.
-LATERAL_TRUTH = (
-    "yaw_rate_radps", "steering_angle_rad", "lateral_velocity_mps", "front_lateral_force_N",
-    "rear_lateral_force_N", "cornering_drag_N",
-)
+from runner.truck.driver import DriverModel
+from runner.truck.faults import FaultInjector
+from runner.truck.lateral import LateralModel
+from runner.truck.plant import TruckPlant
+from runner.truck.sensors import SensorSuite
+from runner.truck.vehicle import nominal_vehicle
+from sumo_net.fleet import FleetEntry, trip_vehicle_id
 
 
 @dataclass
@@ -88,51 +74,6 @@ class LoopOutcome:
     trouble: SumoTrouble
     removed_early: set[str] = field(default_factory=set)
     not_departed: int = 0
-
-
-def recorded_columns(bank: EstimatorBank, fault_labels: list[str], sumo_energy: bool = False) -> dict[str, np.dtype]:
-    """Every column of a step record and its dtype (besides t_s, truck_id, slot, edge)."""
-    f8, b1 = np.dtype(np.float64), np.dtype(bool)
-    cols: dict[str, np.dtype] = {name: f8 for name in ("x_m", "y_m", "z_m", "lane_pos_m")}
-    if sumo_energy:
-        cols["true.sumo_wheel_power_W"] = f8
-    cols.update({"true.slope_rad": f8, "true.heading_rad": f8, "true.sumo_accel_mps2": f8, "true.gear": np.dtype(np.int8)})
-    cols.update({f"true.{name}": f8 for name in PLANT_TRUTH + LATERAL_TRUTH})
-    cols.update({"true.shifting": b1, "true.brake": b1})
-    cols.update({f"sensor.{name}": f8 for name in SIGNALS})
-    cols.update({f"sensor.{name}": b1 for name in FLAGS})
-    cols.update({f"fault.{label}": b1 for label in fault_labels})
-    for variant, est in bank.estimators_.items():
-        for output in est.outputs:
-            cols[f"{variant}.{output}"] = b1 if output in FLAG_OUTPUTS else f8
-    return cols
-
-
-def _record_values(
-    reading, plant: PlantState, lateral: LateralState, frame: Frame, faults: dict, estimates: dict,
-    sumo_energy: bool,
-) -> dict[str, np.ndarray]:
-    values = {
-        "x_m": reading.position_m[:, 0],
-        "y_m": reading.position_m[:, 1],
-        "z_m": reading.position_m[:, 2],
-        "lane_pos_m": reading.lane_pos_m,
-        "true.slope_rad": reading.slope_rad,
-        "true.heading_rad": heading_from_sumo_angle(reading.angle_deg),
-        "true.sumo_accel_mps2": reading.accel_mps2,
-        "true.gear": plant.gear,
-        "true.shifting": plant.shifting,
-        "true.brake": plant.brake,
-    }
-    values.update({f"true.{name}": getattr(plant, name) for name in PLANT_TRUTH})
-    values.update({f"true.{name}": getattr(lateral, name) for name in LATERAL_TRUTH})
-    values.update({f"sensor.{name}": getattr(frame, name) for name in SIGNALS + FLAGS})
-    if sumo_energy:
-        values["true.sumo_wheel_power_W"] = reading.sumo_wheel_power_W
-    values.update({f"fault.{label}": on for label, on in faults.items()})
-    for variant, outputs in estimates.items():
-        values.update({f"{variant}.{key}": array for key, array in outputs.items()})
-    return values
 
 
 @contextmanager
@@ -170,22 +111,26 @@ class FleetComponents:
     faults : FaultInjector
     bank : EstimatorBank
         Not yet bound; bound here to the fleet's :class:`VehicleParams`.
+    driver : DriverModel
+        The drivers' excitation of the desired speed.
     """
 
-    def __init__(self, capacity: int, sensors: SensorSuite, faults: FaultInjector, bank: EstimatorBank):
-        self.plant = TruckPlant(capacity)
+    def __init__(self, capacity: int, sensors: SensorSuite, faults: FaultInjector, bank: EstimatorBank,
+                 driver: DriverModel):
         self.lateral = LateralModel(capacity)
+        self.plant = TruckPlant(capacity, lateral=self.lateral)
         self.sensors = sensors
         self.faults = faults
+        self.driver = driver
         self.vehicle = VehicleParams.empty(capacity)
         self.bank = bank.bind(self.vehicle)
-        self.cornering_drag_N = np.zeros(capacity)
         self.max_speed_mps = np.full(capacity, np.inf)
         self.max_accel_mps2 = np.full(capacity, np.inf)
         self.speed_factor = np.ones(capacity)
         self.speed_cap_sent_mps = np.full(capacity, np.nan)
 
-    def speed_cap(self, dt: float, slope_rad: np.ndarray, speed_limit_mps: np.ndarray) -> np.ndarray:
+    def speed_cap(self, dt: float, slope_rad: np.ndarray, yaw_rate_radps: np.ndarray,
+                  speed_limit_mps: np.ndarray, speed_factor: np.ndarray) -> np.ndarray:
         """The maximum speed to give SUMO for the next step.
 
         The plant's reachable speed where it can limit SUMO's driver: below
@@ -195,24 +140,26 @@ class FleetComponents:
         vType's maximum speed, which changes nothing in SUMO but lets the
         runner skip the ``setMaxSpeed`` call while the cap stays the same.
         """
-        bound = self.plant.speed_bound(dt, slope_rad, self.cornering_drag_N)
-        wanted = np.minimum(self.plant.speed_mps_ + self.max_accel_mps2 * dt, speed_limit_mps * self.speed_factor)
+        bound = self.plant.speed_bound(dt, slope_rad, yaw_rate_radps)
+        wanted = np.minimum(self.plant.speed_mps_ + self.max_accel_mps2 * dt, speed_limit_mps * speed_factor)
         return np.where(bound < wanted, np.minimum(bound, self.max_speed_mps), self.max_speed_mps)
 
-    def admit(self, slots: np.ndarray, entries: list[FleetEntry], speed_mps: np.ndarray) -> None:
-        """Fresh state for new trucks in ``slots``."""
+    def admit(self, slots: np.ndarray, entries: list[FleetEntry], speed_mps: np.ndarray,
+              continuing: np.ndarray) -> None:
+        """Fresh state for new trips in ``slots``; the estimators keep what they learnt of a ``continuing`` truck."""
         trucks = [e.truck for e in entries]
         loads = np.array([e.load_kg for e in entries])
         ids = [e.truck_id for e in entries]
         self.plant.assign(slots, trucks, loads, speed_mps)
         self.lateral.assign(slots, trucks, loads)
-        self.sensors.assign(slots, ids, trucks)
+        self.sensors.assign(slots, ids, trucks, [e.trip for e in entries])
         self.faults.assign(slots, ids)
+        self.driver.assign(slots)
         for slot, entry in zip(slots, entries):
             self.vehicle.assign(np.array([slot]), **nominal_vehicle(entry.truck, entry.load_kg))
-        self.cornering_drag_N[slots] = 0.0
         self.speed_cap_sent_mps[slots] = np.nan
-        self.bank.reset(slots)
+        self.bank.reset(slots[~continuing])
+        self.bank.start_trip(slots[continuing])
 
 
 class FleetLoop:
@@ -245,7 +192,8 @@ class FleetLoop:
         cfg = experiment.run
         self.step_s = cfg.step_s
         self.fleet = fleet
-        self.slots = SlotTable(cfg.capacity or len(fleet))
+        truck_ids = sorted({e.truck_id for e in fleet.values()})
+        self.slots = SlotTable(cfg.capacity or len(truck_ids))
         self.reader = FleetReader(self.slots, cfg.sumo_energy)
         faults = FaultInjector(experiment.faults, self.slots.capacity, experiment.seed)
         self.components = FleetComponents(
@@ -253,9 +201,12 @@ class FleetLoop:
             SensorSuite(self.slots.capacity, experiment.sensors, experiment.seed),
             faults,
             EstimatorBank(experiment.estimators),
+            DriverModel(self.slots.capacity, experiment.driver),
         )
-        vehicle_ids = sorted(fleet)
-        self._truck_code = {vid: k for k, vid in enumerate(vehicle_ids)}
+        code = {truck: k for k, truck in enumerate(truck_ids)}
+        self._truck_code = {vid: code[e.truck_id] for vid, e in fleet.items()}
+        self._next_trip = {trip_vehicle_id(e.truck_id, e.trip - 1): e.vehicle_id for e in fleet.values() if e.trip}
+        self.turnaround_s = experiment.fleet.turnaround_s
         self.recorder = ChunkedRecorder(
             run_dir,
             recorded_columns(self.components.bank, [spec.label for spec in faults.specs], cfg.sumo_energy),
@@ -263,10 +214,11 @@ class FleetLoop:
             self.step_s,
             cfg.record_every,
             cfg.rows_per_chunk,
-            [fleet[v].truck_id for v in vehicle_ids],
+            truck_ids,
             self.reader.edge_names,
         )
         self._codes = np.zeros(self.slots.capacity, dtype=np.int32)
+        self._trips = np.zeros(self.slots.capacity, dtype=np.int16)
         self._final_edge: dict[str, str] = {}
         self.departed = 0
         self.trouble = SumoTrouble()
@@ -278,10 +230,13 @@ class FleetLoop:
         self._last_checkpoint = time.monotonic()  # wall clock of the last checkpoint (or the start)
 
     def admit(self, vehicle_ids: list[str]) -> None:
-        """Give trucks that just entered the network fresh slots and fresh state."""
+        """Give trips that just entered the network their truck's parked slot or a fresh one, and fresh state."""
         vehicle = libsumo.vehicle
-        new = self.slots.admit(vehicle_ids)
+        owners = [self.fleet[v].truck_id for v in vehicle_ids]
+        continuing = np.array([self.slots.parked(owner) for owner in owners], dtype=bool)
+        new = self.slots.admit(vehicle_ids, owners)
         self._codes[new] = [self._truck_code[v] for v in vehicle_ids]
+        self._trips[new] = [self.fleet[v].trip for v in vehicle_ids]
         self._final_edge.update({v: vehicle.getRoute(v)[-1] for v in vehicle_ids})
         for vid in vehicle_ids:
             vehicle.setImperfection(vid, 0.0)  # see module docstring
@@ -289,8 +244,9 @@ class FleetLoop:
         c.max_speed_mps[new] = [vehicle.getMaxSpeed(v) for v in vehicle_ids]
         c.max_accel_mps2[new] = [vehicle.getAccel(v) for v in vehicle_ids]
         c.speed_factor[new] = [vehicle.getSpeedFactor(v) for v in vehicle_ids]
-        c.admit(new, [self.fleet[v] for v in vehicle_ids], np.array([vehicle.getSpeed(v) for v in vehicle_ids]))
-        self.departed += len(vehicle_ids)
+        c.admit(new, [self.fleet[v] for v in vehicle_ids], np.array([vehicle.getSpeed(v) for v in vehicle_ids]),
+                continuing)
+        self.departed += sum(self.fleet[v].trip == 0 for v in vehicle_ids)
 
     def _arrivals_and_departures(self) -> None:
         sim = libsumo.simulation
@@ -299,10 +255,19 @@ class FleetLoop:
         for vid in arrived:
             if names[codes[self.slots.slot(vid)]] != self._final_edge.pop(vid):
                 self.removed_early.add(vid)
-        self.slots.release(arrived)
+        continuing = {vid: self.fleet[vid].truck_id for vid in arrived if vid in self._next_trip}
+        self.slots.release(arrived, continuing)
+        for vid in continuing:
+            self.schedule_next_trip(vid, sim.getTime())
         departed = [v for v in sim.getDepartedIDList() if v in self.fleet]
         if departed:
             self.admit(departed)
+
+    def schedule_next_trip(self, vehicle_id: str, now_s: float) -> None:
+        """Insert the next trip of ``vehicle_id``'s truck into SUMO, ``turnaround_s`` after ``now_s``."""
+        nxt = self.fleet[self._next_trip[vehicle_id]]
+        libsumo.vehicle.add(nxt.vehicle_id, nxt.route, typeID=f"vt_{nxt.vehicle_id}",
+                            depart=f"{now_s + self.turnaround_s:.2f}", departLane="best", departSpeed="max")
 
     def step(self, step_index: int) -> None:
         """Advance SUMO by one step and push every truck through the pipeline."""
@@ -313,19 +278,23 @@ class FleetLoop:
         self._arrivals_and_departures()
         active = self.slots.active
         reading = self.reader.read()
-        plant = c.plant.step(dt, active, reading.speed_mps, reading.slope_rad, c.cornering_drag_N)
+        yaw_rate = c.lateral.yaw_rate(dt, active, reading.angle_deg)
+        plant, lateral = c.plant.step(dt, active, reading.speed_mps, reading.slope_rad, yaw_rate)
         self.plant_speed_corrections += c.plant.sync_speed(active, reading.speed_mps)
-        cap = c.speed_cap(dt, reading.slope_rad, self.reader.speed_limit_mps())
+        factor = c.speed_factor
+        if c.driver.excitation.enabled:
+            factor = factor * c.driver.step(dt, active, c.sensors.key_, c.sensors.sample_)
+            self.reader.write_speed_factors(factor)
+        cap = c.speed_cap(dt, reading.slope_rad, yaw_rate, self.reader.speed_limit_mps(), factor)
         self.reader.write_speed_bounds(cap, cap != c.speed_cap_sent_mps)
         np.copyto(c.speed_cap_sent_mps, cap, where=active)
-        lateral = c.lateral.step(dt, active, plant.speed_mps, reading.angle_deg, plant.accel_mps2)
-        np.copyto(c.cornering_drag_N, lateral.cornering_drag_N, where=active)
-        frame = c.sensors.read(t, dt, active, plant, lateral, reading.slope_rad)
+        frame = c.sensors.read(t, dt, active, plant, lateral, reading.slope_rad, reading.position_m[:, 2])
         fault_flags = c.faults.apply(t, frame)
         estimates = c.bank.step(frame)
         self.truck_steps += len(self.slots)
         if self.recorder.wants(step_index):
-            values = _record_values(reading, plant, lateral, frame, fault_flags, estimates, self.reader.sumo_energy)
+            values = record_values(reading, self._trips, plant, lateral, frame, fault_flags, estimates,
+                                   self.reader.sumo_energy)
             chunk_done = self.recorder.add(t, active, self._codes, reading.edge_code, values)
             if chunk_done and self.checkpoints and time.monotonic() - self._last_checkpoint >= self.checkpoint_every_s:
                 self.checkpoint(step_index)
@@ -335,45 +304,14 @@ class FleetLoop:
         self._last_checkpoint = time.monotonic()
 
     def checkpoint(self, step_index: int) -> None:
-        """Save SUMO's state and this loop's (right after a chunk was handed to the writer).
+        """Save SUMO's state and this loop's (:func:`runner.sim.checkpoints.save_checkpoint`) after step ``step_index``.
 
-        Called at most every ``[run] checkpoint_every_s`` of wall-clock time, and
-        when the run is stopped by a signal.
-
-        Files ``checkpoint/sumo-NNNNN.xml`` and ``checkpoint/loop-NNNNN.pkl``,
-        NNNNN the number of the chunk just handed off; a checkpoint counts only
-        once that chunk is listed in the manifest (:func:`latest_checkpoint`).
-        The two newest are kept.
+        Called right after a chunk was handed to the writer, at most every
+        ``[run] checkpoint_every_s`` of wall-clock time, and when the run is
+        stopped by a signal.
         """
-        if not self.recorder.chunk_names:
-            return
-        directory = self.recorder.run_dir / CHECKPOINT_DIR
-        chunk = len(self.recorder.chunk_names) - 1
-        write_atomically(directory / f"sumo-{chunk:05d}.xml", lambda tmp: libsumo.simulation.saveState(str(tmp)))
-        write_atomically(directory / f"loop-{chunk:05d}.pkl", lambda tmp: tmp.write_bytes(pickle.dumps((step_index, self))))
+        save_checkpoint(self, step_index)
         self._last_checkpoint = time.monotonic()
-        for old in directory.glob("*-*.*"):
-            if int(old.stem.rsplit("-", 1)[1]) < chunk - 1:
-                old.unlink(missing_ok=True)
-
-
-def latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
-    """The newest usable checkpoint of a run: (SUMO state, pickled loop), or None.
-
-    Usable: both files exist and the chunk written just before it is listed in
-    ``manifest.json`` (so every row before the checkpoint is on disk).
-    """
-    directory = Path(run_dir) / CHECKPOINT_DIR
-    manifest = Path(run_dir) / MANIFEST
-    if not (directory.is_dir() and manifest.is_file()):
-        return None
-    written = set(json.loads(manifest.read_text())["chunks"])
-    for loop_file in sorted(directory.glob("loop-*.pkl"), reverse=True):
-        chunk = loop_file.stem.split("-")[1]
-        state = directory / f"sumo-{chunk}.xml"
-        if state.is_file() and f"part-{chunk}.parquet" in written:
-            return state, loop_file
-    return None
 
 
 def simulate(
@@ -398,7 +336,7 @@ def simulate(
     progress : bool
         Show a progress bar (simulated time, trucks on the road) on stderr.
     resume : bool
-        Continue from the run's latest checkpoint (see :func:`latest_checkpoint`)
+        Continue from the run's latest checkpoint (:func:`runner.sim.checkpoints.resume_loop`)
         instead of starting over; the result equals an uninterrupted run.
 
     Returns
@@ -407,20 +345,10 @@ def simulate(
     """
     cfg = experiment.run
     if resume:
-        found = latest_checkpoint(run_dir)
-        if found is None:
-            raise FileNotFoundError(f"{run_dir}: no usable checkpoint to resume from (see {CHECKPOINT_DIR}/)")
-        state, loop_file = found
-        last_step, loop = pickle.loads(loop_file.read_bytes())
-        start_simulation(sumocfg, cfg.step_s, experiment.seed, (*cfg.sumo_options, "--load-state", str(state)))
-        for vid in loop.slots.active_ids:
-            libsumo.vehicle.setImperfection(vid, 0.0)
-        loop.restart_checkpoint_clock()  # the pickled time is another process's clock
-        first = last_step + 1
+        loop, first = resume_loop(experiment, sumocfg, run_dir)
     else:
-        loop = FleetLoop(experiment, fleet, run_dir)
+        loop, first = FleetLoop(experiment, fleet, run_dir), 0
         start_simulation(sumocfg, cfg.step_s, experiment.seed, cfg.sumo_options)
-        first = 0
     step = first - 1
     interrupted = None
     status = "failed"  # until the loop ends normally or by a signal
@@ -456,5 +384,5 @@ def simulate(
         plant_speed_corrections=loop.plant_speed_corrections,
         trouble=loop.trouble,
         removed_early=loop.removed_early,
-        not_departed=len(fleet) - loop.departed,
+        not_departed=sum(e.trip == 0 for e in fleet.values()) - loop.departed,
     )

@@ -7,20 +7,20 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.rundir.runs import read_steps
-from estimators.bank import VariantSpec, default_variants
+from analysis.rundir import load_summary, parse_column, read_steps
+from estimators.bank import VariantSpec, default_variants, preset_variants
 from estimators.base import GRAVITY
-from estimators.presets import tuned_variants
 from runner.cli.main import EXIT_BAD_INPUT, main
 from runner.experiment.schema import parse_experiment
 from runner.logs.export import export_truck, truck_log
 from runner.logs.frames import LogError
 from runner.execute.run import run_experiment
-from runner.logs.user_log import estimate_vehicle_log, slope_from_altitude, speed_derivative
+from runner.logs.user_log import estimate_vehicle_log
+from runner.logs.vehicle_log import slope_from_altitude, speed_derivative
 from runner.logs.vehicle_file import VEHICLE_KEYS, read_vehicle_file
 
 MASS_KG, GRADE_RAD = 9000.0, 0.03
-VARIANTS = [VariantSpec("mffrls", "mffrls"), *tuned_variants()]
+VARIANTS = [VariantSpec("mffrls", "mffrls"), *preset_variants("tuned")]
 
 
 @pytest.fixture(scope="module")
@@ -61,11 +61,11 @@ def test_a_bench_trucks_uniform_complete_log_gives_the_runs_estimates_and_scores
                 np.testing.assert_allclose(estimates[f"{spec.name}.{suffix}"], steps[f"{spec.name}.{output}"] * scale,
                                            rtol=1e-9, atol=1e-9)
     recorded = {c.replace(".slope_rad", ".slope_deg") for c in steps.columns
-                if c.endswith((".mass_kg", ".slope_rad")) and not c.startswith("true.")}
+                if parse_column(c).kind == "estimate" and parse_column(c).name in ("mass_kg", "slope_rad")}
     assert set(estimates.columns) == {"time_s"} | recorded
     scores = pd.read_csv(out / "scores.csv")
     assert list(scores.columns) == ["estimator", "quantity", "rmse", "bias", "unit"]
-    summary = pd.read_parquet(run_dir / "summary.parquet").query("truck_id == 'truck_001'")
+    summary = load_summary(run_dir).query("truck_id == 'truck_001'")
     merged = scores.merge(summary, on=["estimator", "quantity"], suffixes=("", "_run"))
     assert len(merged) == len(scores) == len(summary)
     np.testing.assert_allclose(merged["rmse"], merged["rmse_run"], rtol=1e-7)
@@ -143,7 +143,8 @@ def test_a_gap_holds_the_estimators_instead_of_differentiating_across_it(exporte
     slopes = [c for c in held.columns if c.endswith(".slope_deg") and not c.startswith("rls_mf")]
     # no wheel-speed difference at the first row after the gap: every slope filter holds there ...
     pd.testing.assert_series_equal(held[slopes].iloc[after], held[slopes].iloc[after - 1], check_names=False)
-    assert (held[slopes].iloc[after + 1] != held[slopes].iloc[after]).any()  # ... and updates from the next row on
+    # ... and updates again within the next rows (the paper's gate rejects about half of the steps)
+    assert (held[slopes].iloc[after + 1:after + 11] != held[slopes].iloc[after]).to_numpy().any()
     across = _estimate(with_gap, vehicle_path, tmp_path / "a", max_gap_s=100.0).estimates  # gap not recognised
     assert (across[slopes].iloc[after] != across[slopes].iloc[after - 1]).any()
     # the gap is one missing sample: the same as an explicit empty row in it
