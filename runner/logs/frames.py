@@ -25,7 +25,7 @@ would, so the estimates are the same bits.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
