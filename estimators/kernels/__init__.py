@@ -37,6 +37,9 @@ try:
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     _numba = None
 
+#: Modules (under ``estimators/``) whose constants the kernels compile in.
+_CONSTANT_SOURCES = ("base.py", "vehicle_dynamics.py", "slope/monitor.py")
+
 _override: str | None = None
 _warned = False
 
@@ -51,7 +54,7 @@ def _cache_dir() -> str:
     that is not writable).
     """
     here = Path(__file__).resolve().parent
-    sources = sorted(here.glob("*.py")) + [here.parent / "base.py", here.parent / "slope" / "monitor.py"]
+    sources = sorted(here.glob("*.py")) + [here.parent / name for name in _CONSTANT_SOURCES]
     digest = hashlib.sha256(b"".join(path.read_bytes() for path in sources)).hexdigest()[:16]
     base = os.environ.get("NUMBA_CACHE_DIR") or (
         str(here / "__pycache__") if os.access(here, os.W_OK) else str(Path.home() / ".cache" / "massgrade"))

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 import estimators.kernels as kernels
-from estimators.bank import EstimatorBank, VariantSpec, default_variants
+from estimators.bank import EstimatorBank, VariantSpec, default_variants, preset_variants
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
 from estimators.kernels import using
 from estimators.kernels.plan import KernelPlan, rows_supported
 from estimators.mass import MFFRLS
-from estimators.presets import TUNED_IMM, TUNED_SLOPE, tuned_variants
+from estimators.presets import TUNED_IMM, TUNED_SLOPE
 from estimators.registry import REGISTRY, create
 from estimators.slope import KinematicModel
 from estimators.synthetic import coupled_log
@@ -32,7 +32,7 @@ EXTRA_VARIANTS = [
     VariantSpec("offset_late", "mffrls_offset", {"offset_min_samples": 300.0, "require_sign_agreement": True}),
     VariantSpec("rls_mf_fast", "rls_mf", {"forgetting_mass": 0.99, "gate_brake": False}),
 ]
-VARIANTS = default_variants() + tuned_variants() + EXTRA_VARIANTS
+VARIANTS = default_variants() + preset_variants("tuned") + EXTRA_VARIANTS
 
 
 def _realistic_log(n=6, duration_s=80.0, seed=3):
@@ -135,7 +135,7 @@ def _rows_of(log, trucks_per_slot):
     turn = np.minimum(np.repeat(np.arange(n_steps), n_slots) * trucks_per_slot // n_steps, trucks_per_slot - 1)
     truck = slot * trucks_per_slot + turn
     keep = log.signals["active"].reshape(-1)
-    signals = {name: log.signals[name].reshape(-1)[keep] for name in SIGNALS + FLAGS}
+    signals = {name: log.signals[name].reshape(-1)[keep] for name in SIGNALS + FLAGS if name in log.signals}
     return t[keep], slot[keep], truck[keep], signals
 
 
@@ -216,7 +216,7 @@ def test_the_kernel_cache_follows_the_modules_whose_code_and_constants_the_kerne
     original = kernels._cache_dir()
     assert original.startswith(str(tmp_path))
     read_bytes = type(tmp_path).read_bytes
-    for edited in ("gaussian.py", "monitor.py", "base.py"):
+    for edited in ("gaussian.py", "monitor.py", "base.py", "vehicle_dynamics.py"):
         monkeypatch.setattr(type(tmp_path), "read_bytes",
                             lambda path, name=edited: read_bytes(path) + (b"#" if path.name == name else b""))
         assert kernels._cache_dir() != original, edited
