@@ -1,13 +1,58 @@
-"""Fixtures for every test directory: users' estimator packages, written as a user would write them."""
+"""Fixtures for every test directory, and the check that keeps the ``sumo`` marker honest.
+
+Fixtures: users' estimator packages, written as a user would write them.
+
+Marker check: a test that starts SUMO (``libsumo.start``), netconvert or any other process
+(``subprocess.Popen``, ``multiprocessing``: batch workers, the CLI in a subprocess, Dask) while it
+is not marked ``@pytest.mark.sumo`` fails at that call, in its set-up or its body, so that
+``make test-fast`` (``-m "not sumo and not slow"``) never starts one.
+"""
 
 from __future__ import annotations
 
+import functools
+import multiprocessing.process
 import re
+import subprocess
 from pathlib import Path
 
+import libsumo
 import pytest
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "estimators.md"
+
+#: The marker a test needs to start SUMO, netconvert or another process.
+SUMO_MARKER = "sumo"
+#: The test being set up, run or torn down (None between tests).
+_RUNNING: dict[str, pytest.Item | None] = {"item": None}
+
+
+def _only_in_marked_tests(start):
+    """``start`` wrapped so that it raises inside a running test that lacks :data:`SUMO_MARKER`."""
+
+    @functools.wraps(start)
+    def guarded(*args, **kwargs):
+        item = _RUNNING["item"]
+        if item is not None and item.get_closest_marker(SUMO_MARKER) is None:
+            raise RuntimeError(f"{item.nodeid} starts SUMO, netconvert or a process: mark it @pytest.mark.{SUMO_MARKER}")
+        return start(*args, **kwargs)
+
+    return guarded
+
+
+libsumo.start = _only_in_marked_tests(libsumo.start)
+subprocess.Popen.__init__ = _only_in_marked_tests(subprocess.Popen.__init__)
+multiprocessing.process.BaseProcess.start = _only_in_marked_tests(multiprocessing.process.BaseProcess.start)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item):
+    """Track the running test for :func:`_only_in_marked_tests`."""
+    _RUNNING["item"] = item
+    try:
+        yield
+    finally:
+        _RUNNING["item"] = None
 
 
 def worked_example_code() -> str:

@@ -192,7 +192,7 @@ PAPER_FIGURES = (
                 "slope_straight", 0.0, "slope",
                 ((_PAPER_PARAMETERS, ("ckf_kinematic", "ckf_dynamic", "imm_ckf")),
                  (_TUNED, ("ckf_kinematic_tuned", "ckf_dynamic_tuned", "imm_ckf_tuned"))),
-                "The straight 4 %, −3 %, 5 %, −2 % grades of runner/experiments/roads_paper.toml, where the "
+                "The straight 4 %, −3 %, 5 %, −2 % grades of runner/paper/experiments/roads_paper.toml, where the "
                 "kinematic model has no turn error."),
 )
 

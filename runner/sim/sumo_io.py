@@ -1,11 +1,10 @@
 """Everything the runner says to and hears from SUMO, through libsumo.
 
 libsumo allows one simulation per process: :func:`start_simulation` closes
-any running one first.  Per-vehicle getters are the fastest way to read a
-fleet in libsumo 1.28 (≈ 1.8 µs per truck for the seven values read here,
-against ≈ 5.9 µs with subscriptions; measured with ``make bench``), so
-:class:`FleetReader` calls them in list comprehensions and scatters the
-results into fixed slot arrays.
+any running one first.  :class:`FleetReader` reads the fleet with
+per-vehicle getters in list comprehensions (faster than subscriptions in
+libsumo 1.28; the README's Speed section has the measurement) and scatters
+the results into fixed slot arrays.
 """
 
 from __future__ import annotations

@@ -72,6 +72,7 @@ def test_partition_keeps_whole_trucks_in_order_within_the_row_limit():
         partition_trucks(rows, 0)
 
 
+@pytest.mark.sumo
 def test_reading_a_group_of_trucks_gives_exactly_their_rows_in_recorded_order(tiny_run):
     everything = read_steps(tiny_run, ["t_s", "truck_id", "edge", "imm_ckf.slope_rad"])
     groups = truck_groups(tiny_run, max_rows=700)

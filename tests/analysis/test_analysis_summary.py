@@ -178,6 +178,7 @@ def test_gated_and_updated_shares_count_every_recorded_step(hand_made_run):
         assert np.isnan(_row(summary, truck, "s1", "slope")["gated_share"])  # s1 recorded no flags
 
 
+@pytest.mark.sumo
 def test_tiny_run_settling_and_shares_agree_with_a_per_truck_recomputation(tiny_run):
     summary = summarize_run(tiny_run)
     mass = summary[summary["quantity"] == "mass"]
@@ -232,6 +233,7 @@ def test_fleet_means_leave_nan_out_count_booleans_and_repeat_by_seed():
     pd.testing.assert_frame_equal(means, again)
 
 
+@pytest.mark.sumo
 def test_fleet_table_means_and_intervals_come_from_the_per_truck_rows(tiny_run):
     summary = summarize_run(tiny_run)
     table = fleet_table(summary, seed=2)
@@ -248,6 +250,7 @@ def test_fleet_table_means_and_intervals_come_from_the_per_truck_rows(tiny_run):
     assert set(metrics_of("scores")) <= set(summary.columns)
 
 
+@pytest.mark.sumo
 def test_summary_read_in_groups_of_trucks_is_bit_identical_to_one_read(tiny_run):
     assert len(truck_groups(tiny_run, max_rows=700)) >= 3
     pd.testing.assert_frame_equal(summarize_run(tiny_run, max_rows=700), summarize_run(tiny_run), check_exact=True)

@@ -269,6 +269,7 @@ def two_runs(tmp_path_factory) -> list[Path]:
     return [_run(tmp_path_factory, 8), _run(tmp_path_factory, 9)]
 
 
+@pytest.mark.sumo
 def test_pooled_runs_pair_every_truck_with_the_runs_own_summaries(two_runs):
     c = compare_runs(two_runs, "mffrls_offset", "ffrls", "mass")
     written = pd.concat([load_summary(d) for d in two_runs])
@@ -284,6 +285,7 @@ def test_pooled_runs_pair_every_truck_with_the_runs_own_summaries(two_runs):
     assert c.result.sign_test_p_ == pytest.approx(sign_test_p(int(np.sum(d < 0)), int(np.sum(d > 0))))
 
 
+@pytest.mark.sumo
 def test_compare_refuses_a_run_given_twice_and_the_same_estimator_twice(two_runs):
     with pytest.raises(ValueError, match="given more than once: .* of run compare-"):
         compare_runs([two_runs[0], two_runs[0]], "imm_ckf", "ckf_kinematic")
@@ -291,6 +293,7 @@ def test_compare_refuses_a_run_given_twice_and_the_same_estimator_twice(two_runs
         compare_runs(two_runs, "imm_ckf", "imm_ckf")
 
 
+@pytest.mark.sumo
 def test_cli_compare_prints_the_comparison_and_exits_2_on_bad_input(two_runs, capsys, tmp_path):
     args = ["compare", *map(str, two_runs), "--estimators", "imm_ckf", "ckf_kinematic", "--seed", "4"]
     assert main([*args, "--out", str(tmp_path)]) == 0
@@ -305,6 +308,7 @@ def test_cli_compare_prints_the_comparison_and_exits_2_on_bad_input(two_runs, ca
     assert f"{SUMMARY_FILE}: not found" in capsys.readouterr().err
 
 
+@pytest.mark.sumo
 def test_a_batch_directory_stands_for_all_its_runs_and_a_run_inside_it_counts_as_given_twice(two_runs, tmp_path):
     batch = tmp_path / "batch"
     batch.mkdir()
@@ -317,6 +321,7 @@ def test_a_batch_directory_stands_for_all_its_runs_and_a_run_inside_it_counts_as
         pooled_summary([batch, two_runs[1]])
 
 
+@pytest.mark.sumo
 def test_run_compare_writes_csv_markdown_and_figures_to_out(two_runs, tmp_path):
     result, written = run_compare(two_runs, metrics=("rmse", "p95_abs_error"), out_dir=tmp_path, seed=3)
     names = [p.name for p in written]
@@ -339,6 +344,7 @@ def test_run_compare_writes_csv_markdown_and_figures_to_out(two_runs, tmp_path):
     assert not list(tmp_path.glob(".*tmp*"))
 
 
+@pytest.mark.sumo
 def test_cli_compare_of_every_variant_writes_to_the_first_run_by_default_and_names_bad_metrics(two_runs, capsys,
                                                                                               tmp_path):
     out = two_runs[0]
@@ -357,6 +363,7 @@ def test_cli_compare_of_every_variant_writes_to_the_first_run_by_default_and_nam
     assert "unknown reference 'nobody'" in capsys.readouterr().err
 
 
+@pytest.mark.sumo
 def test_a_replay_pairs_its_new_variants_with_the_recorded_ones_on_the_same_trucks(two_runs, tmp_path):
     faster = VariantSpec("ckf_kinematic_fast", "ckf_kinematic", {"process_noise": [0.95, 1e-3]})
     replay = replay_run(two_runs[0], [faster], tmp_path / "replay").out_dir

@@ -128,6 +128,7 @@ def tiny_table(tiny_run) -> pd.DataFrame:
     return score_run(tiny_run).conditions
 
 
+@pytest.mark.sumo
 def test_each_family_partitions_the_scored_samples_and_pools_to_one_rmse(tiny_run, tiny_table):
     n_scored = len(read_scored(tiny_run, [], ["imm_ckf"]).steps)
     pooled = {}
@@ -141,6 +142,7 @@ def test_each_family_partitions_the_scored_samples_and_pools_to_one_rmse(tiny_ru
     assert len(pooled["imm_ckf.slope_rmse_deg"]) == len(DrivingConditions.families)
 
 
+@pytest.mark.sumo
 def test_fault_bin_rmse_equals_a_recomputation_from_the_raw_steps(tiny_run, tiny_table):
     warmup = read_experiment(tiny_run)["scoring"]["warmup_s"]
     raw = read_steps(tiny_run)
@@ -156,6 +158,7 @@ def test_fault_bin_rmse_equals_a_recomputation_from_the_raw_steps(tiny_run, tiny
     assert faults.loc["clean", "imm_ckf.p_kinematic_mean"] == pytest.approx(p[~active].mean())
 
 
+@pytest.mark.sumo
 def test_the_pooled_table_carries_fleet_intervals_of_the_per_truck_rmse(tiny_run, tiny_table):
     scores = score_run(tiny_run, ["imm_ckf", "mffrls"])
     per_truck = scores.truck_conditions
@@ -180,6 +183,7 @@ def test_the_pooled_table_carries_fleet_intervals_of_the_per_truck_rmse(tiny_run
     assert "imm_ckf.slope_deg" in text and "CI" in text.splitlines()[0]
 
 
+@pytest.mark.sumo
 def test_cli_conditions_writes_the_score_files_and_names_an_unknown_estimator(tiny_run, tmp_path, capsys):
     out = tmp_path / "scores"
     assert main(["conditions", str(tiny_run), "--estimators", "mffrls", "--out", str(out)]) == 0

@@ -90,6 +90,7 @@ def test_the_detail_window_holds_the_densest_road():
     assert shapes.aspect == pytest.approx(10_000.0 / 200.0)
 
 
+@pytest.mark.sumo
 def test_map_writes_tables_edgedata_and_pngs_of_the_expected_size(tiny_run, tiny_map):
     routes = Scenario.from_dir(tiny_run / SCENARIO_DIR).routes
     names = [p.name for p in tiny_map.files]
@@ -110,6 +111,7 @@ def test_map_writes_tables_edgedata_and_pngs_of_the_expected_size(tiny_run, tiny
         assert image.shape[:2] in ((1000, 1300), (850, 1300))
 
 
+@pytest.mark.sumo
 def test_network_edge_rmse_equals_a_recomputation_from_the_raw_steps(tiny_run, tiny_map):
     raw = _raw_scored(tiny_run)
     table = tiny_map.edges.set_index("edge_id")
@@ -126,6 +128,7 @@ def test_network_edge_rmse_equals_a_recomputation_from_the_raw_steps(tiny_run, t
     assert len(shared) > 1  # the default network's routes share their access road: one row for it
 
 
+@pytest.mark.sumo
 def test_segment_rmse_squared_weighted_by_samples_is_the_routes_pooled_one(tiny_run, tiny_map):
     raw = _raw_scored(tiny_run)
     segments = tiny_map.segments
@@ -139,6 +142,7 @@ def test_segment_rmse_squared_weighted_by_samples_is_the_routes_pooled_one(tiny_
         assert weighted == pytest.approx(len(e) * np.mean(e**2), rel=1e-9)
 
 
+@pytest.mark.sumo
 def test_edgedata_has_every_metric_of_every_estimator_equal_to_edges_csv(tiny_run, tiny_map):
     root = ET.parse(tiny_map.files[3]).getroot()
     assert root.tag == "meandata"
@@ -166,6 +170,7 @@ def _sumo_loads_weights(net, edgedata, attribute) -> subprocess.CompletedProcess
                           capture_output=True, text=True, timeout=60)
 
 
+@pytest.mark.sumo
 def test_sumo_reads_the_edgedata_and_rejects_a_broken_copy(tiny_run, tiny_map, tmp_path):
     net = Scenario.from_dir(tiny_run / SCENARIO_DIR).net_file
     for attribute in ("imm_ckf_slope_rmse_deg", "mffrls_mass_bias_pct", "n_samples"):
@@ -178,6 +183,7 @@ def test_sumo_reads_the_edgedata_and_rejects_a_broken_copy(tiny_run, tiny_map, t
     assert rejected.returncode != 0 and "unknown edge 'no_such_" in rejected.stderr
 
 
+@pytest.mark.sumo
 def test_stations_put_the_trucks_back_where_sumo_drove_them(tiny_run):
     scored = read_scored(tiny_run, ["edge", "lane_pos_m", "x_m", "y_m"], ["imm_ckf"])
     truth = pd.read_csv(Scenario.from_dir(tiny_run / SCENARIO_DIR).truth_csv)
@@ -191,11 +197,13 @@ def test_stations_put_the_trucks_back_where_sumo_drove_them(tiny_run):
         assert distance.max() < 3.0, route  # within the lane's offset from the designed centre line
 
 
+@pytest.mark.sumo
 def test_scored_samples_name_a_column_the_run_did_not_record(tiny_run):
     with pytest.raises(ValueError, match=r"step column\(s\) true.tyre_temperature not recorded"):
         read_scored(tiny_run, ["true.tyre_temperature"])
 
 
+@pytest.mark.sumo
 def test_the_true_slope_integrated_per_segment_reproduces_the_designed_altitude(tiny_run):
     scored = read_scored(tiny_run, ["edge", "lane_pos_m"], ["imm_ckf"])
     truth = pd.read_csv(Scenario.from_dir(tiny_run / SCENARIO_DIR).truth_csv)
@@ -216,6 +224,7 @@ def test_the_true_slope_integrated_per_segment_reproduces_the_designed_altitude(
     assert checked > 20
 
 
+@pytest.mark.sumo
 def test_bias_map_and_mass_map(tiny_run, tmp_path):
     written = write_maps(tiny_run, tmp_path, ["mffrls"], metric="bias", quantity="mass", per_estimator=True)
     assert [p.name for p in written] == ["network_mass_bias.png", "network_mass_bias_detail.png",
@@ -230,6 +239,7 @@ def test_bias_map_and_mass_map(tiny_run, tmp_path):
     assert named[2].name.startswith("elevation_")
 
 
+@pytest.mark.sumo
 def test_bad_input_names_what_is_available(tiny_run, tmp_path):
     with pytest.raises(ValueError, match=r"unknown metric 'mae' for map; available: " + ", ".join(metrics_of("map"))):
         run_map(tiny_run, out_dir=tmp_path, metric="mae")
@@ -256,6 +266,7 @@ def test_bad_input_names_what_is_available(tiny_run, tmp_path):
     assert not (tiny_run / "maps").exists()
 
 
+@pytest.mark.sumo
 def test_cli_map_prints_the_edge_table_and_exits_2_on_bad_input(tiny_run, tmp_path, capsys):
     args = ["map", str(tiny_run), "--route", "highway", "--estimator", "imm_ckf", "--metric", "median_truck_p95",
             "--segment-m", "25", "--out", str(tmp_path)]
@@ -272,6 +283,7 @@ def test_cli_map_prints_the_edge_table_and_exits_2_on_bad_input(tiny_run, tmp_pa
         capsys.readouterr().err)
 
 
+@pytest.mark.sumo
 def test_a_run_read_one_truck_at_a_time_maps_to_the_same_tables(tiny_run, tiny_map, tmp_path, monkeypatch):
     monkeypatch.setattr("analysis.rundir.runs.MAX_ROWS_PER_GROUP", 1)  # every truck a group of its own
     grouped = run_map(tiny_run, estimators=ESTIMATORS, out_dir=tmp_path)
@@ -293,6 +305,7 @@ def _without_truck(run_dir, out_dir, truck: str):
     return out_dir
 
 
+@pytest.mark.sumo
 def test_a_route_without_trucks_gets_empty_profiles_and_untravelled_edges(tiny_run, tmp_path):
     trucks = read_trucks(tiny_run)
     gone = trucks.iloc[0]

@@ -41,6 +41,7 @@ def test_flag_windows_are_runs_of_true_samples():
     assert flag_windows(t, np.ones(8, bool), 0.5) == [(0.0, 4.0)]
 
 
+@pytest.mark.sumo
 def test_trace_is_the_recorded_truck_in_time_since_departure(tiny_run):
     truck_id = _truck_on(tiny_run, "coupled")
     trace = truck_trace(tiny_run, truck_id, ["true.slope_rad"])
@@ -53,6 +54,7 @@ def test_trace_is_the_recorded_truck_in_time_since_departure(tiny_run):
         truck_trace(tiny_run, truck_id, ["nope.slope_rad"])
 
 
+@pytest.mark.sumo
 def test_truck_with_load_names_the_loads(tiny_run):
     trucks = read_trucks(tiny_run)
     assert truck_with_load(tiny_run, float(trucks["load_kg"].iloc[2])) == trucks["truck_id"].iloc[2]
@@ -60,6 +62,7 @@ def test_truck_with_load_names_the_loads(tiny_run):
         truck_with_load(tiny_run, -1.0)
 
 
+@pytest.mark.sumo
 def test_mass_figure_plots_the_recorded_truth_estimates_and_outliers(tiny_run, tmp_path):
     truck_id = _truck_on(tiny_run, "highway")
     data = mass_figure_data(tiny_run, truck_id, ["ffrls", "mffrls"])
@@ -75,6 +78,7 @@ def test_mass_figure_plots_the_recorded_truth_estimates_and_outliers(tiny_run, t
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.sumo
 def test_slope_figure_shades_straights_bursts_and_plots_degrees(tiny_run, tmp_path):
     truck_id = _truck_on(tiny_run, "coupled")
     data = slope_figure_data(tiny_run, truck_id, ["ckf_kinematic", "imm_ckf"])
@@ -98,6 +102,7 @@ def test_slope_figure_shades_straights_bursts_and_plots_degrees(tiny_run, tmp_pa
     assert path.stat().st_size > 0
 
 
+@pytest.mark.sumo
 def test_mode_figure_plots_probabilities_that_sum_to_one(tiny_run, tmp_path):
     truck_id = _truck_on(tiny_run, "coupled")
     data = mode_figure_data(tiny_run, truck_id, ["imm_ckf"])
@@ -108,6 +113,7 @@ def test_mode_figure_plots_probabilities_that_sum_to_one(tiny_run, tmp_path):
     assert mode_figure(tiny_run, truck_id, ["imm_ckf"], "test", tmp_path / "modes.png").is_file()
 
 
+@pytest.mark.sumo
 def test_huber_residuals_reproduce_the_recorded_mffrls_update(tiny_run):
     """θ_k = clip(θ_{k−1} + L ψ r) with P_{k−1} from the recorded variance: the residuals are the filter's."""
     steps = huber_residuals(tiny_run, "mffrls", ("mffrls.mass_var_kg2",))
@@ -127,6 +133,7 @@ def test_huber_residuals_reproduce_the_recorded_mffrls_update(tiny_run):
     assert outlier.sum() >= 3 and weights.max() < 1.0 and np.median(weights) < 0.1
 
 
+@pytest.mark.sumo
 def test_mass_diagnostics_per_truck(tiny_run):
     table = mass_diagnostics(tiny_run, ["ffrls", "mffrls"])
     trucks = read_trucks(tiny_run).set_index("truck_id")
@@ -137,6 +144,7 @@ def test_mass_diagnostics_per_truck(tiny_run):
     assert {"ffrls.rmse_before_outlier_kg", "mffrls.first_within_5pct_s"} <= set(table.columns)
 
 
+@pytest.mark.sumo
 def test_slope_diagnostics_pool_conditions(tiny_run):
     table = slope_diagnostics(tiny_run, ["ckf_kinematic", "imm_ckf"])
     assert set(table["condition"]) == {"motion", "braking", "faults"}

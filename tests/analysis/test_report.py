@@ -35,6 +35,7 @@ def report_dir(tiny_run, tmp_path_factory) -> tuple[Path, list[Path]]:
     return out, write_report(tiny_run, out)
 
 
+@pytest.mark.sumo
 def test_report_has_every_section_and_the_run_facts(report_dir, tiny_run):
     out, written = report_dir
     assert [p.name for p in written[:2]] == ["report.md", "report.html"] and all(p.is_file() for p in written)
@@ -51,6 +52,7 @@ def test_report_has_every_section_and_the_run_facts(report_dir, tiny_run):
     assert re.search(r"\n\| motion \| [^|]+ \| \d+ \| \d+ \| [\d.]+ \[[\d.]+, [\d.]+\] \|", markdown)
 
 
+@pytest.mark.sumo
 def test_every_figure_link_resolves_relative_to_the_report_also_after_copying(report_dir, tmp_path):
     out, written = report_dir
     copy = tmp_path / "copied"
@@ -70,6 +72,7 @@ def test_every_figure_link_resolves_relative_to_the_report_also_after_copying(re
     assert set(links) <= pngs
 
 
+@pytest.mark.sumo
 def test_the_report_command_writes_into_the_run_and_a_directory_without_results_fails_clearly(tiny_run, tmp_path,
                                                                                               capsys):
     empty = tmp_path / "not_a_run"
@@ -87,6 +90,7 @@ def test_the_report_command_writes_into_the_run_and_a_directory_without_results_
     assert all((copy / link).is_file() for link in _markdown_links(markdown))
 
 
+@pytest.mark.sumo
 def test_a_run_without_scored_samples_gets_a_report_that_says_so(tmp_path_factory):
     doc = {"name": "short", "seed": 2, "run": {"duration_s": 5.0}, "fleet": {"n_trucks": 2},
            "scoring": {"warmup_s": 30.0, "converged_window_s": 10.0}}
@@ -149,6 +153,7 @@ def test_map_captions_name_the_route_or_the_metric():
     assert map_caption("something_else") == "something_else"
 
 
+@pytest.mark.sumo
 def test_a_summary_from_before_the_newer_metrics_is_named_with_what_it_lacks(tiny_run, tmp_path):
     copy = tmp_path / "old"
     shutil.copytree(tiny_run, copy, ignore=shutil.ignore_patterns(CHECKPOINT_DIR, STEPS_DIR))
@@ -157,6 +162,7 @@ def test_a_summary_from_before_the_newer_metrics_is_named_with_what_it_lacks(tin
         write_report(copy)
 
 
+@pytest.mark.sumo
 def test_the_convergence_column_and_its_text_follow_the_runs_tolerance_and_window(report_dir, tiny_run, tmp_path):
     scoring = read_experiment(tiny_run)["scoring"]
     default = (report_dir[0] / "report.md").read_text()

@@ -44,6 +44,7 @@ def test_sums_of_disjoint_truck_groups_merge_to_the_table_of_all_samples():
     assert merged["n_trucks"].tolist() == [6, 6, 6]  # disjoint trucks: the counts add up
 
 
+@pytest.mark.sumo
 def test_scored_pieces_are_the_rows_of_the_single_read(tiny_run):
     whole = read_scored(tiny_run, ["edge"], ["imm_ckf", "mffrls"]).steps
     pieces = list(iter_scored(tiny_run, ["edge"], ["imm_ckf", "mffrls"], max_rows=700))

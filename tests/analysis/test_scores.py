@@ -119,6 +119,7 @@ def tiny_scores(tiny_run, tmp_path_factory):
     return write_scores(tiny_run, out, seed=3) + (out,)
 
 
+@pytest.mark.sumo
 def test_write_scores_writes_every_file_atomically_and_they_hold_the_tables(tiny_scores):
     scores, paths, out = tiny_scores
     assert [p.name for p in paths] == list(FILES) and all(p.parent == out for p in paths)
@@ -130,6 +131,7 @@ def test_write_scores_writes_every_file_atomically_and_they_hold_the_tables(tiny
     assert (scores.truck_conditions["run_id"] == read_experiment(scores.run_dir)["run_id"]).all()
 
 
+@pytest.mark.sumo
 def test_fleet_rows_are_fleet_means_of_the_per_truck_tables(tiny_scores):
     scores, _paths, _out = tiny_scores
     overall = scores.fleet[scores.fleet["condition"] == ALL]
@@ -142,6 +144,7 @@ def test_fleet_rows_are_fleet_means_of_the_per_truck_tables(tiny_scores):
     assert row["n_trucks"] == len(active) >= 2 and row["rmse"] == pytest.approx(active["rmse"].mean())
 
 
+@pytest.mark.sumo
 def test_per_truck_fault_window_rmse_equals_a_recomputation_from_the_raw_steps(tiny_run, tiny_scores):
     scores = tiny_scores[0]
     warmup = read_experiment(tiny_run)["scoring"]["warmup_s"]
@@ -163,6 +166,7 @@ def test_per_truck_fault_window_rmse_equals_a_recomputation_from_the_raw_steps(t
     assert checked >= 2
 
 
+@pytest.mark.sumo
 def test_each_family_partitions_every_trucks_samples(tiny_run, tiny_scores):
     scores = tiny_scores[0]
     n_per_truck = read_scored(tiny_run, [], ["mffrls"]).steps.groupby("truck_id", observed=True).size()
@@ -172,6 +176,7 @@ def test_each_family_partitions_every_trucks_samples(tiny_run, tiny_scores):
         assert (sums[str(truck)] == n).all(), truck
 
 
+@pytest.mark.sumo
 def test_same_seed_same_files_another_seed_other_intervals(tiny_run, tiny_scores, tmp_path):
     scores, _paths, out = tiny_scores
     again, _ = write_scores(tiny_run, tmp_path / "a", seed=3)
@@ -181,6 +186,7 @@ def test_same_seed_same_files_another_seed_other_intervals(tiny_run, tiny_scores
     assert not np.allclose(other.fleet["rmse_ci_low"], scores.fleet["rmse_ci_low"], equal_nan=True)
 
 
+@pytest.mark.sumo
 def test_metric_table_has_one_cell_per_variant_and_label(tiny_scores):
     scores = tiny_scores[0]
     table = metric_table(scores.fleet, "rmse")
@@ -198,6 +204,7 @@ def test_metric_table_has_one_cell_per_variant_and_label(tiny_scores):
 # --------------------------------------------------------------------------- the command line and bad input
 
 
+@pytest.mark.sumo
 def test_cli_scores_prints_the_metric_tables_and_writes_the_files(tiny_run, tmp_path, capsys):
     out = tmp_path / "s"
     assert main(["scores", str(tiny_run), "--estimators", "imm_ckf", "mffrls", "--metric", "rmse", "gated_share",
@@ -210,6 +217,7 @@ def test_cli_scores_prints_the_metric_tables_and_writes_the_files(tiny_run, tmp_
     assert set(pd.read_csv(out / "fleet_scores.csv")["estimator"]) == {"imm_ckf", "mffrls"}
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize("args, message", [
     (["--metric", "rmsd"], "unknown metric 'rmsd' for scores; available: rmse, rmse_pct, bias"),
     (["--estimators", "imm"], "unknown estimator(s) 'imm'; the run has: ffrls, mffrls"),
@@ -231,6 +239,7 @@ def test_cli_scores_names_what_a_directory_without_results_lacks(tmp_path, capsy
     assert f"{empty}: no recorded steps" in capsys.readouterr().err
 
 
+@pytest.mark.sumo
 def test_score_run_of_a_directory_without_the_experiment_names_it(tiny_run, tmp_path):
     broken = tmp_path / "broken"
     broken.mkdir()
@@ -242,6 +251,7 @@ def test_score_run_of_a_directory_without_the_experiment_names_it(tiny_run, tmp_
     assert Path(broken / STEPS_DIR).is_dir()
 
 
+@pytest.mark.sumo
 def test_a_run_shorter_than_the_warm_up_gets_empty_score_files_and_says_so(tiny_run, tmp_path, capsys):
     short = tmp_path / "short"
     short.mkdir()
@@ -259,6 +269,7 @@ def test_a_run_shorter_than_the_warm_up_gets_empty_score_files_and_says_so(tiny_
     assert pd.read_csv(short / "fleet_scores.csv").empty and "rmse_ci_low" in pd.read_csv(short / "fleet_scores.csv")
 
 
+@pytest.mark.sumo
 def test_scores_read_in_groups_of_trucks_equal_one_read(tiny_run, tiny_scores):
     scores, _paths, _out = tiny_scores
     grouped = score_run(tiny_run, seed=3, max_rows=700)  # at least three groups of whole trucks

@@ -84,6 +84,7 @@ def _faulty_log(n_steps, seed):
     return log
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["imm_ckf", "ekf_dynamic"])
 def test_covariances_stay_symmetric_positive_definite_for_ten_truck_hours(kind):
     n_steps = 45_000                                              # × 8 trucks = 10 h at 10 Hz

@@ -75,6 +75,7 @@ def _assert_same(reference, compiled):
                 np.testing.assert_array_equal(got[name][output], values, err_msg=f"step {k} {name}.{output}")
 
 
+@pytest.mark.slow
 def test_a_bank_of_every_kind_and_branch_steps_bit_identically_on_both_paths():
     log = _realistic_log()
     reference, compiled = (_run_bank(backend, VARIANTS, log) for backend in ("numpy", "numba"))
@@ -96,6 +97,7 @@ def test_variants_of_a_family_are_stepped_in_one_kernel_call():
         assert group.params.shape == (len(group.names), len(group.family.columns))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", list(REGISTRY))
 def test_an_estimator_stepped_alone_is_bit_identical_on_both_paths(kind):
     log = _realistic_log(duration_s=60.0, seed=5)
@@ -110,6 +112,7 @@ def test_an_estimator_stepped_alone_is_bit_identical_on_both_paths(kind):
     _assert_same(runs["numpy"], runs["numba"])
 
 
+@pytest.mark.slow
 def test_a_pickled_compiled_bank_continues_like_the_numpy_one():
     log = _realistic_log(duration_s=45.0)
     frames = list(log.frames())
@@ -139,6 +142,7 @@ def _rows_of(log, trucks_per_slot):
     return t[keep], slot[keep], truck[keep], signals
 
 
+@pytest.mark.slow
 def test_whole_series_rows_equal_the_frame_by_frame_reference_across_admissions_and_calls():
     log = _realistic_log(duration_s=60.0)
     vehicles = {slot * 3 + turn: {f: float(getattr(log.vehicle, f)[slot]) * (1.0 + 0.01 * turn) for f in VEHICLE_FIELDS}
@@ -166,6 +170,7 @@ class _Squared(MFFRLS):
         return np.minimum(1.0, (self.huber_c / np.maximum(np.abs(residual), 1e-300)) ** 2)
 
 
+@pytest.mark.slow
 def test_a_plugin_subclass_runs_its_numpy_step_inside_a_compiled_bank(monkeypatch):
     monkeypatch.setitem(REGISTRY, "squared", (_Squared, {}))
     variants = [VariantSpec("squared", "squared"), VariantSpec("imm_ckf", "imm_ckf", {}, "squared"),

@@ -44,6 +44,7 @@ def _with_dropouts(log):
 
 @pytest.mark.parametrize("params", [{}, TUNED_SLOPE, {**TUNED_SLOPE, **_QUICK_RESET}],
                          ids=["paper", "tuned", "tuned_quick_reset"])
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["ckf_kinematic", "ckf_dynamic", "ekf_kinematic", "ekf_dynamic"])
 def test_single_filters_equal_filterpy_twins(small_log, kind, params):
     log = _with_dropouts(small_log)
@@ -70,6 +71,7 @@ def test_single_filters_equal_filterpy_twins(small_log, kind, params):
 
 @pytest.mark.parametrize("params", [{}, _IMM_TUNED_TWO_Q, {**_IMM_TUNED_TWO_Q, **_QUICK_RESET}],
                          ids=["paper", "tuned", "tuned_quick_reset"])
+@pytest.mark.slow
 def test_imm_equals_filterpy_imm_twin(small_log, params):
     log = _with_dropouts(small_log)
     log.signals["wheel_speed_mps"][300:320] += 0.3

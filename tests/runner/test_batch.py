@@ -75,6 +75,7 @@ def pool_batch(tiny_file, pool, tmp_path_factory):
     return out, items, execute_batch(items, out, executor=pool)
 
 
+@pytest.mark.sumo
 def test_plan_names_one_directory_per_grid_point_and_refuses_shared_ones(tiny_file, tmp_path):
     items = plan_batch([str(tiny_file)], None, tmp_path)
     assert [i.name for i in items] == ["tiny-seed1", "tiny-seed2"]
@@ -89,6 +90,7 @@ def test_plan_names_one_directory_per_grid_point_and_refuses_shared_ones(tiny_fi
     assert (tmp_path / "tiny-seed2" / "notes.txt").is_file() and not (tmp_path / "tiny-seed1").exists()
 
 
+@pytest.mark.sumo
 def test_batch_runs_every_point_and_pools_their_summaries(pool_batch):
     out, items, outcome = pool_batch
     assert outcome.ran == ["tiny-seed1", "tiny-seed2"] and not outcome.failures and not outcome.skipped
@@ -111,6 +113,7 @@ def test_batch_runs_every_point_and_pools_their_summaries(pool_batch):
                                                                       ["tiny-seed2", "complete"]]
 
 
+@pytest.mark.sumo
 def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch, capsys):
     out, items, _ = pool_batch
     pooled = load_summary(out)
@@ -140,6 +143,7 @@ def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch, ca
             in capsys.readouterr().err)
 
 
+@pytest.mark.sumo
 def test_a_failing_run_is_recorded_and_the_others_complete(tiny_file, pool, tmp_path, capsys):
     experiment = tmp_path / "fails.toml"
     experiment.write_text(TINY.replace("seed = [1, 2]", 'seed = [1]\n"run.sumo_options" = [[], ["--no-such-option", "1"]]'))
@@ -159,6 +163,7 @@ def test_a_failing_run_is_recorded_and_the_others_complete(tiny_file, pool, tmp_
         run_batch(plan_batch([str(experiment)], None, out), out, executor=pool)
 
 
+@pytest.mark.sumo
 def test_resume_skips_complete_runs_and_reruns_half_done_and_edited_ones(pool_batch, pool, tiny_file, tmp_path):
     source, _, first = pool_batch
     out = tmp_path / "copy"
@@ -192,6 +197,7 @@ def test_resume_skips_complete_runs_and_reruns_half_done_and_edited_ones(pool_ba
                                                                 for name in ("tiny-seed2", "tiny-seed3")]
 
 
+@pytest.mark.sumo
 def test_a_dask_cluster_gives_the_same_summary_as_the_process_pool(pool_batch, tiny_file, tmp_path, capsys):
     _, _, pooled = pool_batch
     out = tmp_path / "dask"
@@ -201,6 +207,7 @@ def test_a_dask_cluster_gives_the_same_summary_as_the_process_pool(pool_batch, t
     pd.testing.assert_frame_equal(load_summary(out), pooled.summary)  # bit-identical
 
 
+@pytest.mark.sumo
 def test_a_dask_cluster_with_threaded_workers_is_refused():
     with LocalCluster(n_workers=1, processes=False, threads_per_worker=2, dashboard_address=None) as cluster:
         with pytest.raises(ValueError, match="several threads.*--nthreads 1"):
@@ -208,6 +215,7 @@ def test_a_dask_cluster_with_threaded_workers_is_refused():
                 pass
 
 
+@pytest.mark.sumo
 def test_a_scheduler_address_where_none_listens_is_a_one_line_error():
     with socket.socket() as probe:  # a port nothing listens on once the probe is closed
         probe.bind(("127.0.0.1", 0))
@@ -217,6 +225,7 @@ def test_a_scheduler_address_where_none_listens_is_a_one_line_error():
             pass
 
 
+@pytest.mark.sumo
 def test_a_terminated_batch_keeps_its_complete_runs_and_resumes(pool, tmp_path):
     experiment = tmp_path / "three.toml"
     experiment.write_text(TINY.replace("seed = [1, 2]", "seed = [1, 2, 3]"))
@@ -237,6 +246,7 @@ def test_a_terminated_batch_keeps_its_complete_runs_and_resumes(pool, tmp_path):
     assert not resumed.failures and set(resumed.summary[RUN_COLUMN]) == {"tiny-seed1", "tiny-seed2", "tiny-seed3"}
 
 
+@pytest.mark.sumo
 def test_an_experiment_runs_on_a_users_own_net(straight_grade_net, pool, tmp_path):
     grade = 0.04
     shutil.copy(straight_grade_net(grade), tmp_path / "grade.net.xml")
@@ -257,6 +267,7 @@ def test_an_experiment_runs_on_a_users_own_net(straight_grade_net, pool, tmp_pat
     assert set(outcome.summary["route"]) == {"climb"}
 
 
+@pytest.mark.sumo
 def test_runs_with_different_estimators_read_back_as_one_dataset_with_the_union_of_columns(pool, tmp_path):
     experiment = tmp_path / "variants.toml"
     experiment.write_text(TINY.replace("seed = [1, 2]", 'seed = [1]\nestimators = [[{ name = "a", kind = "mffrls" }], '

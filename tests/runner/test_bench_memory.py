@@ -2,6 +2,8 @@
 
 import math
 
+import pytest
+
 from runner.bench.loop import TRUCKS_PER_LOOP
 from runner.bench.memory import measure, memory_experiment
 from runner.experiment.schema import load_experiment
@@ -15,6 +17,7 @@ def test_memory_experiment_is_the_default_one_on_enough_loop_roads():
     assert experiment.fleet.loop_repeats * 7000.0 > 25.0 * 3600.0  # laps enough to stay on the road
 
 
+@pytest.mark.sumo
 def test_measure_reports_the_childs_run_and_a_peak_above_every_sample(tmp_path):
     result = measure(20, 20.0, tmp_path)
     assert result["returncode"] == 0

@@ -91,6 +91,7 @@ def _assert_listed_chunks_read_cleanly(out: Path) -> dict:
     return manifest
 
 
+@pytest.mark.sumo
 def test_sigkill_mid_run_leaves_every_listed_chunk_readable_and_no_temp_file_looks_like_a_chunk(tmp_path):
     process, out = _start_run(tmp_path)
     _wait_for_chunks(process, out, 3)
@@ -112,6 +113,7 @@ def test_sigkill_mid_run_leaves_every_listed_chunk_readable_and_no_temp_file_loo
         pq.read_table(out / STEPS_DIR / name)
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_sigint_and_sigterm_stop_the_run_with_exit_130_and_say_where(tmp_path, sig):
     process, out = _start_run(tmp_path)
@@ -136,6 +138,7 @@ def test_sigint_and_sigterm_stop_the_run_with_exit_130_and_say_where(tmp_path, s
 # --------------------------------------------------------------------------- success path
 
 
+@pytest.mark.sumo
 def test_run_prints_the_fleet_table_and_summary_reprints_it(tmp_path, capsys):
     experiment = _write(tmp_path / "short.toml", SHORT_RUN)
     out = tmp_path / "run"
@@ -191,6 +194,7 @@ BAD_EXPERIMENTS = [
 ]
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize("text,expected", [c[1:] for c in BAD_EXPERIMENTS], ids=[c[0] for c in BAD_EXPERIMENTS])
 def test_bad_experiment_exits_2_naming_the_file_key_and_value(tmp_path, capsys, text, expected):
     experiment = _write(tmp_path / "bad.toml", text)
@@ -203,12 +207,14 @@ def test_bad_experiment_exits_2_naming_the_file_key_and_value(tmp_path, capsys, 
     assert not out.exists(), "the experiment must be rejected before anything is built"
 
 
+@pytest.mark.sumo
 def test_missing_experiment_file_exits_2_naming_it(tmp_path, capsys):
     absent = tmp_path / "absent_experiment.toml"
     assert main(["run", str(absent), "--out", str(tmp_path / "run")]) == EXIT_BAD_INPUT
     assert str(absent) in capsys.readouterr().err
 
 
+@pytest.mark.sumo
 def test_fleet_larger_than_the_slot_capacity_exits_2_naming_capacity_and_not_complete(tmp_path, capsys):
     experiment = _write(tmp_path / "cap.toml", "seed = 3\n[run]\nduration_s = 30.0\ncapacity = 1\n[fleet]\nn_trucks = 4\n")
     out = tmp_path / "run"
@@ -218,6 +224,7 @@ def test_fleet_larger_than_the_slot_capacity_exits_2_naming_capacity_and_not_com
     assert not (out / MANIFEST_FILE).exists() or read_manifest(out)["status"] != "complete"
 
 
+@pytest.mark.sumo
 def test_missing_sumo_files_exit_2_naming_the_file(tmp_path, capsys):
     scenario = tmp_path / "scenario"
     assert main(["net", "build", "--out", str(scenario), "--trucks", "2"]) == 0

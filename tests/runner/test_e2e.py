@@ -101,6 +101,7 @@ def _chunk_files(run_dir: Path) -> list[Path]:
 # --------------------------------------------------------------------------- layout (also tests/runner/test_run_dir.py)
 
 
+@pytest.mark.sumo
 def test_manifest_lists_every_chunk_and_says_complete(base, base_steps):
     experiment, run_dir = base
     manifest = read_manifest(run_dir)
@@ -112,6 +113,7 @@ def test_manifest_lists_every_chunk_and_says_complete(base, base_steps):
     assert manifest["last_t_s"] == pytest.approx(base_steps["t_s"].max())
 
 
+@pytest.mark.sumo
 def test_run_json_reports_a_complete_run(base, base_steps):
     experiment, run_dir = base
     run = read_run_record(run_dir)
@@ -123,6 +125,7 @@ def test_run_json_reports_a_complete_run(base, base_steps):
     assert set(run["sumo_trouble"]) >= {"teleports", "emergency_stops", "collisions", "removed_early"}
 
 
+@pytest.mark.sumo
 def test_experiment_json_keeps_the_document_and_the_run_id(base):
     experiment, run_dir = base
     meta = read_experiment(run_dir)
@@ -132,6 +135,7 @@ def test_experiment_json_keeps_the_document_and_the_run_id(base):
     assert [v["name"] for v in meta["estimators"]] == [v.name for v in experiment.estimators]
 
 
+@pytest.mark.sumo
 def test_truck_table_has_one_row_per_truck_with_true_mass(base):
     experiment, run_dir = base
     trucks = read_trucks(run_dir)
@@ -146,6 +150,7 @@ def test_truck_table_has_one_row_per_truck_with_true_mass(base):
 # --------------------------------------------------------------------------- schema
 
 
+@pytest.mark.sumo
 def test_step_schema_has_every_documented_column_with_its_dtype(base):
     experiment, run_dir = base
     schema = pq.read_schema(_chunk_files(run_dir)[0])
@@ -172,6 +177,7 @@ def test_step_schema_has_every_documented_column_with_its_dtype(base):
             assert types[estimate_column(variant.name, output)] == expected, (variant.name, output)
 
 
+@pytest.mark.sumo
 def test_every_chunk_has_the_same_schema(base):
     experiment, run_dir = base
     schemas = [pq.read_schema(p) for p in _chunk_files(run_dir)]
@@ -179,6 +185,7 @@ def test_every_chunk_has_the_same_schema(base):
     assert all(s.types == schemas[0].types for s in schemas)
 
 
+@pytest.mark.sumo
 def test_one_row_per_truck_and_step_on_the_road(base, base_steps):
     steps = base_steps
     step_index = np.round(steps["t_s"].to_numpy() / STEP_S)
@@ -196,6 +203,7 @@ def test_one_row_per_truck_and_step_on_the_road(base, base_steps):
     assert (first.to_numpy() >= departs.loc[first.index.astype(str)].to_numpy() - 1e-9).all()
 
 
+@pytest.mark.sumo
 def test_true_mass_column_is_each_trucks_mass(base, base_steps):
     experiment, run_dir = base
     trucks = read_trucks(run_dir).set_index("truck_id")
@@ -203,6 +211,7 @@ def test_true_mass_column_is_each_trucks_mass(base, base_steps):
     np.testing.assert_array_equal(base_steps[true_column("mass_kg")].to_numpy(), expected)
 
 
+@pytest.mark.sumo
 def test_torque_outlier_flags_mark_the_rows_where_the_sensor_jumps_by_the_magnitude(base, base_steps):
     experiment, run_dir = base
     spec = next(s for s in experiment.faults if s.kind == "outlier" and s.signal == "engine_torque_Nm")
@@ -214,6 +223,7 @@ def test_torque_outlier_flags_mark_the_rows_where_the_sensor_jumps_by_the_magnit
     assert np.all(np.abs(offset[~flagged]) < 0.5 * spec.magnitude)
 
 
+@pytest.mark.sumo
 def test_recorded_frames_replay_the_estimators_exactly(base, base_steps):
     """Issue item 4: the sensor columns suffice to rerun every estimator and get the same estimates."""
     experiment, run_dir = base
@@ -249,6 +259,7 @@ def test_recorded_frames_replay_the_estimators_exactly(base, base_steps):
 # --------------------------------------------------------------------------- summary
 
 
+@pytest.mark.sumo
 def test_summary_has_the_issue_columns_and_one_row_per_truck_estimator_quantity(base, base_steps):
     experiment, run_dir = base
     summary = load_summary(run_dir)
@@ -273,6 +284,7 @@ def test_summary_has_the_issue_columns_and_one_row_per_truck_estimator_quantity(
         assert (summary[column].to_numpy() == trucks.loc[summary["truck_id"], column].to_numpy()).all(), column
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize("quantity", ["mass", "slope"])
 def test_summary_metrics_match_a_numpy_recomputation_from_the_steps(base, base_steps, quantity):
     experiment, run_dir = base
@@ -295,6 +307,7 @@ def test_summary_metrics_match_a_numpy_recomputation_from_the_steps(base, base_s
         assert row["n_samples"] == keep.sum()
 
 
+@pytest.mark.sumo
 def test_summarize_run_rebuilds_the_written_summary(base):
     experiment, run_dir = base
     pd.testing.assert_frame_equal(summarize_run(run_dir), load_summary(run_dir))
@@ -303,11 +316,13 @@ def test_summarize_run_rebuilds_the_written_summary(base):
 # --------------------------------------------------------------------------- determinism
 
 
+@pytest.mark.sumo
 def test_same_experiment_and_seed_give_a_byte_identical_summary(runs):
     (_, first), (_, second) = runs["base"], runs["repeat"]
     assert (first / SUMMARY_FILE).read_bytes() == (second / SUMMARY_FILE).read_bytes()
 
 
+@pytest.mark.sumo
 def test_same_experiment_and_seed_give_equal_step_chunks(runs):
     (_, first), (_, second) = runs["base"], runs["repeat"]
     assert [p.name for p in _chunk_files(first)] == [p.name for p in _chunk_files(second)]
@@ -316,6 +331,7 @@ def test_same_experiment_and_seed_give_equal_step_chunks(runs):
     assert read_trucks(first).equals(read_trucks(second))
 
 
+@pytest.mark.sumo
 def test_a_different_seed_gives_a_different_run(runs):
     (base_exp, base_dir), (other_exp, other_dir) = runs["base"], runs["other_seed"]
     assert base_exp.run_id != other_exp.run_id
@@ -327,6 +343,7 @@ def test_a_different_seed_gives_a_different_run(runs):
 # --------------------------------------------------------------------------- decimation
 
 
+@pytest.mark.sumo
 def test_record_every_k_keeps_every_kth_step_and_k_times_fewer_rows(runs, base_steps):
     _, decimated_dir = runs["decimated"]
     decimated = read_steps(decimated_dir)
@@ -343,6 +360,7 @@ def test_record_every_k_keeps_every_kth_step_and_k_times_fewer_rows(runs, base_s
     assert manifest["record_every"] == DECIMATION and manifest["rows"] == len(decimated)
 
 
+@pytest.mark.sumo
 def test_sumo_trouble_per_truck_in_run_json_reaches_the_summary(base, tmp_path):
     """The small run has no SUMO trouble, so plant some in a copy of its run.json and re-score."""
     experiment, run_dir = base
@@ -363,6 +381,7 @@ def test_sumo_trouble_per_truck_in_run_json_reaches_the_summary(base, tmp_path):
 # --------------------------------------------------------------------------- the report at the end of the run
 
 
+@pytest.mark.sumo
 def test_a_run_ends_with_its_report_linking_figures_that_exist(base, runs):
     experiment, run_dir = base
     report = (run_dir / "report.md").read_text()
@@ -373,6 +392,7 @@ def test_a_run_ends_with_its_report_linking_figures_that_exist(base, runs):
     assert not (runs["decimated"][1] / "report.md").exists()  # [run] report = false
 
 
+@pytest.mark.sumo
 def test_the_report_says_what_it_wrote(base, capsys):
     _experiment, run_dir = base
     files = write_run_report(run_dir, progress=True)
@@ -380,6 +400,7 @@ def test_the_report_says_what_it_wrote(base, capsys):
     assert capsys.readouterr().err.startswith(f"massgrade: wrote {run_dir / 'report.md'} and report.html (")
 
 
+@pytest.mark.sumo
 def test_a_failing_report_keeps_the_run_and_says_how_to_remake_it(tmp_path):
     doc = _document(run={"duration_s": 30.0}, fleet={"n_trucks": 2}, scoring={"warmup_s": 5.0})
     run_dir = tmp_path / "run"

@@ -77,6 +77,7 @@ def climb_run(straight_grade_net, tmp_path_factory):
     return drive_with_plant(cfg, TRACTOR_40T, 24000.0, 1500, 20.0)
 
 
+@pytest.mark.sumo
 def test_sumo_follows_the_plant_speed_and_sees_the_grade(climb_run):
     _, _, v_plant, v_sumo, slope, shifting, _ = climb_run
     np.testing.assert_allclose(v_sumo, v_plant, atol=1e-9)
@@ -85,6 +86,7 @@ def test_sumo_follows_the_plant_speed_and_sees_the_grade(climb_run):
     assert v_plant[-1] > 15.0
 
 
+@pytest.mark.sumo
 def test_plant_wheel_power_matches_sumo_energy_model_within_2_percent(climb_run):
     p_plant, consumption, v_plant, _, _, shifting, rotating = climb_run
     p_sumo = wheel_power_from_sumo_W(consumption) + rotating
@@ -96,6 +98,7 @@ def test_plant_wheel_power_matches_sumo_energy_model_within_2_percent(climb_run)
     assert abs(energy_plant - energy_sumo) / abs(energy_sumo) < 0.02
 
 
+@pytest.mark.sumo
 def test_during_a_shift_both_models_see_only_the_resistances(climb_run):
     """Traction interrupted: net wheel power is zero for the plant, SUMO's kinetic term cancels its
     resistance terms (the truck decelerates by exactly the resistances)."""
@@ -122,6 +125,7 @@ def test_traction_force_from_sumo_divides_by_speed_and_blanks_crawl():
     assert GRAVITY == 9.80665
 
 
+@pytest.mark.sumo
 def test_run_option_records_sumo_wheel_power_matching_the_plant_on_straights(tmp_path):
     """``[run] sumo_energy``: on the default network, off curves (no cornering drag, which
     SUMO's model lacks) and with the gear's rotating mass added to SUMO's translating one,

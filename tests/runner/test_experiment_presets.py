@@ -60,6 +60,7 @@ def test_replay_counts_a_preset_variant_as_recorded_when_a_pasted_one_was_record
     assert checked_variants(other, recorded) == ["mffrls"]
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize("table,message", [
     ({"name": "k", "kind": "mffrls", "preset": "tuned"},
      "exp.toml: [[estimators]] #2 ('k'): preset = 'tuned': estimator kind 'mffrls' has no preset 'tuned'; "

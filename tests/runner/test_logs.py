@@ -34,6 +34,7 @@ def _stepper_inputs(run_dir):
     return steps, code, signals, vehicles, variants
 
 
+@pytest.mark.sumo
 def test_one_slot_per_truck_in_two_calls_gives_the_runs_estimates(run_dir):
     steps, code, signals, vehicles, variants = _stepper_inputs(run_dir)
     stepper = FrameStepper(variants, vehicles, capacity=len(vehicles))  # slot = truck code, not the run's slots
@@ -47,6 +48,7 @@ def test_one_slot_per_truck_in_two_calls_gives_the_runs_estimates(run_dir):
     assert set(stepper.columns) == {c for c in steps.columns if c.rpartition(".")[0] in {v.name for v in variants}}
 
 
+@pytest.mark.sumo
 def test_a_slot_taken_by_another_truck_starts_fresh(run_dir):
     """Truck B entering the slot truck A had: B's estimates equal B's alone, from its first row."""
     steps, code, signals, vehicles, variants = _stepper_inputs(run_dir)

@@ -84,6 +84,7 @@ def trips_run(tmp_path_factory):
     return directory / "run", list(CountingBank.calls)
 
 
+@pytest.mark.sumo
 def test_a_truck_keeps_its_slot_and_id_and_each_trip_is_scored(trips_run):
     run_dir, calls = trips_run
     steps = read_steps(run_dir, ["t_s", "truck_id", "trip", "slot", "true.mass_kg"])

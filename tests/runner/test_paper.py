@@ -239,6 +239,7 @@ def test_figures_cover_the_papers_figures():
     assert {f.number: f.load_kg for f in PAPER_FIGURES if f.kind == "mass"} == {6: 0.0, 7: 5000.0, 8: 0.0, 9: 5000.0}
 
 
+@pytest.mark.sumo
 def test_micro_acceleration_case_runs_tabulates_draws_and_reports(tmp_path, capsys):
     """One real case (two SUMO runs) through ``massgrade paper``; rerunning it reuses the runs."""
     out = tmp_path / "paper"

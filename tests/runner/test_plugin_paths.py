@@ -60,6 +60,7 @@ def _slope_rows(summary: pd.DataFrame, name: str) -> pd.DataFrame:
     return summary[(summary["estimator"] == name) & (summary["quantity"] == "slope")]
 
 
+@pytest.mark.sumo
 def test_run_records_and_scores_the_users_estimator(run_dir):
     summary = load_summary(run_dir)
     mine = _slope_rows(summary, "smoothed")
@@ -75,6 +76,7 @@ def test_run_records_and_scores_the_users_estimator(run_dir):
     assert check_estimator(smoothed.SmoothedSlope, {"time_constant_s": 3.0}) == list(CHECKS)
 
 
+@pytest.mark.sumo
 def test_batch_on_two_spawned_workers_runs_the_users_estimator(workdir):
     grid = workdir / "grid.toml"
     grid.write_text(EXPERIMENT + "\n[grid]\nseed = [1, 2]\n")
@@ -83,6 +85,7 @@ def test_batch_on_two_spawned_workers_runs_the_users_estimator(workdir):
     assert sorted(set(_slope_rows(pooled, "smoothed")["run"])) == ["plugin-seed1", "plugin-seed2"]
 
 
+@pytest.mark.sumo
 def test_dask_workers_started_elsewhere_import_the_users_estimator(workdir, tmp_path):
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -101,6 +104,7 @@ def test_dask_workers_started_elsewhere_import_the_users_estimator(workdir, tmp_
     assert not outcome.failures and len(_slope_rows(outcome.summary, "smoothed")) == 2
 
 
+@pytest.mark.sumo
 def test_replay_reproduces_the_users_estimator_bit_for_bit(run_dir, capsys):
     assert main(["replay", str(run_dir), "--out", "replay"]) == 0
     printed = capsys.readouterr().out
@@ -108,6 +112,7 @@ def test_replay_reproduces_the_users_estimator_bit_for_bit(run_dir, capsys):
     assert "every estimate of these is bit-identical to the recording" in printed
 
 
+@pytest.mark.sumo
 def test_estimate_runs_the_users_estimator_on_a_vehicle_log(run_dir, workdir):
     truck = str(read_trucks(run_dir)["truck_id"].iloc[0])
     log_path, vehicle_path = export_truck(run_dir, truck, workdir / "export")
@@ -121,6 +126,7 @@ def test_estimate_runs_the_users_estimator_on_a_vehicle_log(run_dir, workdir):
                                rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.sumo
 def test_compare_ranks_the_users_estimator_with_the_built_ins(run_dir, workdir, capsys):
     out = workdir / "compare"
     assert main(["compare", str(run_dir), "--estimators", "smoothed", "ckf_kinematic_tuned", "--quantity", "slope",
@@ -138,6 +144,7 @@ def test_the_kinds_listing_shows_the_users_estimator_of_the_file(workdir, capsys
     assert "imm_ckf  (slope; built-in; presets: paper, tuned)" in lines
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize("kind,message", [
     ("user_plugin.smoothd:SmoothedSlope", "kind 'user_plugin.smoothd:SmoothedSlope': module 'user_plugin.smoothd' "
                                           "does not import (ModuleNotFoundError: No module named 'user_plugin.smoothd')"),

@@ -83,12 +83,14 @@ def _estimate_columns(run_dir: Path) -> list[str]:
     return [c for c in pq.read_schema(chunk_paths(run_dir)[0]).names if estimate_variant(c) in names]
 
 
+@pytest.mark.sumo
 def test_the_two_live_runs_saw_the_same_sensor_frames(runs):
     recorded = pq.read_schema(chunk_paths(runs["own"])[0]).names
     columns = [c for c in recorded if parse_column(c).kind in ("sensor", "true")]
     pd.testing.assert_frame_equal(read_steps(runs["own"], columns), read_steps(runs["new"], columns))
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
 def test_own_variants_replay_bit_identically_into_a_run_shaped_directory(runs, tmp_path, backend):
     with using(backend):  # the recording was made on the default path
@@ -107,6 +109,7 @@ def test_own_variants_replay_bit_identically_into_a_run_shaped_directory(runs, t
     assert summary["run_id"].iloc[0].startswith(read_experiment(runs["own"])["run_id"] + "-replay-")
 
 
+@pytest.mark.sumo
 def test_new_parameters_replayed_equal_a_live_run_with_them(runs, tmp_path):
     variants = read_estimators(runs["new_toml"])
     outcome = replay_run(runs["own"], variants, tmp_path / "r")
@@ -131,6 +134,7 @@ def test_checked_variants_follow_the_mass_source():
     assert checked_variants([VariantSpec("k", "ckf_kinematic")], [VariantSpec("k", "ckf_kinematic")]) == ["k"]
 
 
+@pytest.mark.sumo
 def test_cli_replay_prints_speed_and_identity_and_analysis_reads_the_result(runs, tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["replay", str(runs["own"]), "--out", str(out)]) == 0
@@ -145,6 +149,7 @@ def test_cli_replay_prints_speed_and_identity_and_analysis_reads_the_result(runs
     assert (tmp_path / "maps" / "edges.csv").is_file() and (tmp_path / "maps" / "along_rolling.png").is_file()
 
 
+@pytest.mark.sumo
 def test_cli_replay_default_out_dir_is_inside_the_run(runs, tmp_path, capsys):
     run_dir = tmp_path / "run"
     shutil.copytree(runs["own"], run_dir)
@@ -154,6 +159,7 @@ def test_cli_replay_default_out_dir_is_inside_the_run(runs, tmp_path, capsys):
     assert str(out) in capsys.readouterr().out
 
 
+@pytest.mark.sumo
 def test_a_recording_that_differs_exits_1_naming_the_column(runs, tmp_path, capsys):
     run_dir = tmp_path / "run"
     shutil.copytree(runs["own"], run_dir)
@@ -165,6 +171,7 @@ def test_a_recording_that_differs_exits_1_naming_the_column(runs, tmp_path, caps
     assert "1 column(s) differ from the recording: imm_ckf.slope_rad" in capsys.readouterr().out
 
 
+@pytest.mark.sumo
 def test_an_output_the_recording_lacks_counts_as_differing_not_as_a_crash(runs, tmp_path, capsys):
     run_dir = tmp_path / "run"  # as recorded by code older than the estimator's newest output
     shutil.copytree(runs["own"], run_dir)
@@ -174,6 +181,7 @@ def test_an_output_the_recording_lacks_counts_as_differing_not_as_a_crash(runs, 
     assert "1 column(s) differ from the recording: imm_ckf.reset" in capsys.readouterr().out
 
 
+@pytest.mark.sumo
 def test_decimated_run_and_bad_out_dir_and_bad_estimators_file_are_refused(runs, tmp_path, capsys):
     run_dir = tmp_path / "run"
     shutil.copytree(runs["own"], run_dir)
@@ -193,6 +201,7 @@ def test_decimated_run_and_bad_out_dir_and_bad_estimators_file_are_refused(runs,
         read_estimators(bad)
 
 
+@pytest.mark.sumo
 def test_a_replay_stopped_half_way_leaves_no_earlier_replays_results(runs, tmp_path, monkeypatch):
     out = tmp_path / "replay"
     replay_run(runs["own"], None, out)

@@ -70,6 +70,7 @@ def _steps(run_dir: Path) -> pd.DataFrame:
     return steps.sort_values(["t_s", "truck_id"]).reset_index(drop=True).astype({"truck_id": str, "edge": str})
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_resumed_run_equals_the_uninterrupted_one(experiment, uninterrupted, tmp_path, sig):
     out = tmp_path / "stopped"
@@ -84,6 +85,7 @@ def test_resumed_run_equals_the_uninterrupted_one(experiment, uninterrupted, tmp
     pd.testing.assert_frame_equal(_steps(out), _steps(uninterrupted))
 
 
+@pytest.mark.sumo
 def test_resume_refuses_another_experiment_and_a_run_without_checkpoint(experiment, uninterrupted, tmp_path, capsys):
     other = tmp_path / "other.toml"
     other.write_text(EXPERIMENT.replace("seed = 4", "seed = 5"))
@@ -95,6 +97,7 @@ def test_resume_refuses_another_experiment_and_a_run_without_checkpoint(experime
     assert EXPERIMENT_FILE in capsys.readouterr().err
 
 
+@pytest.mark.sumo
 def test_resume_refuses_a_checkpoint_of_another_version_in_one_line(experiment, tmp_path, capsys):
     out = tmp_path / "stopped"
     _stop_after_chunks(out, _run([str(experiment), "--out", str(out)]), 2, signal.SIGTERM)

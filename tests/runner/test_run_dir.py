@@ -50,6 +50,7 @@ def _check_run_dir(run_dir: Path, extra: set[str]) -> None:
         assert json.loads((run_dir / name).read_text())[VERSION_KEY] == SCHEMA_VERSION == 2, name
 
 
+@pytest.mark.sumo
 def test_every_file_and_folder_of_a_run_and_its_replay_has_the_layouts_name(run):
     experiment, result, replay = run
     run_dir = result.run_dir
@@ -64,6 +65,7 @@ def test_every_file_and_folder_of_a_run_and_its_replay_has_the_layouts_name(run)
     assert saved and saved <= {name for k in range(last + 1) for name in checkpoint_names(k)}
 
 
+@pytest.mark.sumo
 def test_every_recorded_column_is_a_key_position_truth_sensor_fault_or_estimate(run):
     experiment, result, _replay = run
     columns = step_columns(result.run_dir)
@@ -90,6 +92,7 @@ def _with_version(source: Path, target: Path, version: int) -> Path:
     return target
 
 
+@pytest.mark.sumo
 def test_a_version_1_run_directory_is_read_scored_and_replayed(run, tmp_path, capsys):
     _experiment, result, _replay = run
     old = _with_version(result.run_dir, tmp_path / "v1", 1)
@@ -104,6 +107,7 @@ def test_a_version_1_run_directory_is_read_scored_and_replayed(run, tmp_path, ca
     assert json.loads((replayed.out_dir / RUN_FILE).read_text())[VERSION_KEY] == SCHEMA_VERSION
 
 
+@pytest.mark.sumo
 def test_a_newer_run_directory_is_refused_with_one_line_and_exit_2(run, tmp_path, capsys):
     _experiment, result, _replay = run
     new = _with_version(result.run_dir, tmp_path / "v3", 3)

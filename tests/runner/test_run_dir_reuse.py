@@ -13,6 +13,7 @@ from runner.experiment.schema import parse_experiment
 from runner.execute.run import run_experiment
 
 
+@pytest.mark.sumo
 def test_a_run_stopped_before_its_end_leaves_no_earlier_runs_results(tmp_path, monkeypatch):
     experiment = parse_experiment({"name": "reuse", "run": {"duration_s": 5.0}, "fleet": {"n_trucks": 1}},
                                   "reuse.toml", Path.cwd())

@@ -56,6 +56,7 @@ def _loaded_lever(truck, load):
     return truck.cog_to_front_empty_m + share * (truck.cog_to_front_full_m - truck.cog_to_front_empty_m)
 
 
+@pytest.mark.sumo
 def test_plant_truth_closes_the_body_frame_balance_every_step(perfect_run):
     steps, _ = perfect_run
     lhs = steps["true.inertial_mass_kg"] * steps["true.accel_mps2"] - steps["true.yaw_coupling_N"]
@@ -66,6 +67,7 @@ def test_plant_truth_closes_the_body_frame_balance_every_step(perfect_run):
     assert ((lhs - rhs).abs() / scale).max() <= 1e-6
 
 
+@pytest.mark.sumo
 def test_frame_and_features_compute_the_plant_terms(perfect_run):
     """With perfect sensors every term computed from the frame by the estimators' features equals the truth's."""
     steps, trucks = perfect_run
@@ -92,6 +94,7 @@ def test_frame_and_features_compute_the_plant_terms(perfect_run):
     assert (balance.abs() / scale)[engaged].max() <= 1e-6
 
 
+@pytest.mark.sumo
 def test_default_fleet_acceleration_is_within_bounds_of_the_hhddt_cruise_mode(perfect_run):
     steps, _ = perfect_run
     accel = steps.loc[steps["true.speed_mps"] > 0.5, "true.accel_mps2"].abs()

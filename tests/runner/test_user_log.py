@@ -46,6 +46,7 @@ def _estimate(log: pd.DataFrame, vehicle: Path, tmp_path: Path, variants=None, n
     return estimate_vehicle_log(path, vehicle, variants, tmp_path / "out", **kwargs)
 
 
+@pytest.mark.sumo
 def test_a_bench_trucks_uniform_complete_log_gives_the_runs_estimates_and_scores(run_dir, exported, tmp_path, capsys):
     log_path, vehicle_path = exported
     out = tmp_path / "out"
@@ -74,6 +75,7 @@ def test_a_bench_trucks_uniform_complete_log_gives_the_runs_estimates_and_scores
     assert "scores (after the warm-up)" in printed and "imm_ckf" in printed and "estimates.parquet" in printed
 
 
+@pytest.mark.sumo
 def test_traction_force_instead_of_torque_gives_the_same_estimates(run_dir, exported, tmp_path):
     log_path, vehicle_path = exported
     log = pd.read_csv(log_path)
@@ -133,6 +135,7 @@ def test_without_accelerometer_the_acceleration_is_the_speeds_derivative(vehicle
     assert "derived from speed" in result.report()
 
 
+@pytest.mark.sumo
 def test_a_gap_holds_the_estimators_instead_of_differentiating_across_it(exported, tmp_path):
     log_path, vehicle_path = exported
     log = pd.read_csv(log_path)
@@ -155,6 +158,7 @@ def test_a_gap_holds_the_estimators_instead_of_differentiating_across_it(exporte
     pd.testing.assert_frame_equal(by_row.drop(index=after).reset_index(drop=True), held)
 
 
+@pytest.mark.sumo
 def test_slope_reference_from_the_trucks_altitude(run_dir, exported, tmp_path):
     log_path, vehicle_path = exported
     log = pd.read_csv(log_path)
@@ -175,6 +179,7 @@ def test_initial_mass_from_the_vehicle_file_is_the_starting_guess(vehicle_toml, 
     np.testing.assert_allclose(estimates["rls_mf.mass_kg"], 12345.0, rtol=1e-12)  # rls_mf holds 1/m
 
 
+@pytest.mark.sumo
 @pytest.mark.parametrize("change, message", [
     (lambda log: log.iloc[:0], r"the log has no rows"),
     (lambda log: log.drop(columns=["time_s"]), r"missing column\(s\) \['time_s'\]"),
@@ -233,6 +238,7 @@ def test_vehicle_file_defaults_are_the_rigid_truck_and_documented(tmp_path):
         assert f"`{key}`" in section, key
 
 
+@pytest.mark.sumo
 def test_cli_errors_exit_2_with_the_message(exported, tmp_path, capsys):
     log_path, vehicle_path = exported
     bad_vehicle = tmp_path / "veh.toml"
@@ -244,11 +250,13 @@ def test_cli_errors_exit_2_with_the_message(exported, tmp_path, capsys):
     assert str(absent) in capsys.readouterr().err
 
 
+@pytest.mark.sumo
 def test_truck_log_names_the_run_trucks_on_a_typo(run_dir):
     with pytest.raises(LogError, match=r"no truck 'truck_9' \(the run has: truck_000, truck_001\)"):
         truck_log(run_dir, "truck_9")
 
 
+@pytest.mark.sumo
 def test_a_log_without_references_leaves_no_earlier_logs_scores_in_the_out_dir(exported, tmp_path):
     log_path, vehicle_path = exported
     log = pd.read_csv(log_path)

@@ -75,6 +75,7 @@ def test_bad_driver_names_source_key_and_value(driver, message):
     assert message in str(err.value)
 
 
+@pytest.mark.sumo
 def test_without_driver_the_vtype_keeps_sumo_defaults(tmp_path):
     spec = tmp_path / "speed_step.toml"
     spec.write_text(SPEED_STEP_SPEC)
@@ -83,6 +84,7 @@ def test_without_driver_the_vtype_keeps_sumo_defaults(tmp_path):
     assert all(e.driver is None for e in read_fleet(scenario.route_file).values())
 
 
+@pytest.mark.sumo
 def test_sumo_drives_with_the_written_accel_and_decel(tmp_path):
     spec = tmp_path / "speed_step.toml"
     spec.write_text(SPEED_STEP_SPEC)

@@ -27,6 +27,7 @@ def truth(default_scenario):
     return pd.read_csv(default_scenario.truth_csv)
 
 
+@pytest.mark.sumo
 def test_scenario_files_exist_with_the_spec_name(default_scenario):
     for path in (default_scenario.net_file, default_scenario.route_file, default_scenario.sumocfg_file,
                  default_scenario.geometry_csv, default_scenario.truth_csv, default_scenario.edges_csv):
@@ -34,6 +35,7 @@ def test_scenario_files_exist_with_the_spec_name(default_scenario):
     assert Scenario.from_dir(default_scenario.net_file.parent) == default_scenario
 
 
+@pytest.mark.sumo
 def test_at_least_40_km_of_road_and_150_m_of_elevation_span(net):
     lengths = [e.getLength() for e in net.getEdges()]
     z = np.array([p[2] for e in net.getEdges() for p in e.getLanes()[0].getShape3D()])
@@ -44,6 +46,7 @@ def test_at_least_40_km_of_road_and_150_m_of_elevation_span(net):
     assert not net.getTrafficLights()
 
 
+@pytest.mark.sumo
 def test_route_classes_meet_their_geometry(default_scenario):
     g = pd.read_csv(default_scenario.geometry_csv).set_index("route")
     assert sorted(g["route_class"]) == sorted(ROUTE_CLASSES)
@@ -54,6 +57,7 @@ def test_route_classes_meet_their_geometry(default_scenario):
     assert 30.0 <= g.loc["coupled", "min_radius_m"] <= 60.0
 
 
+@pytest.mark.sumo
 def test_coupled_road_has_the_papers_straight_stretches(default_scenario, edges):
     """Fig. 14 of Liu 2025: straight at 25-30, 50-54, 76-80, 100-106 s; here at the road's speed limit."""
     truth = pd.read_csv(default_scenario.truth_csv)
@@ -68,15 +72,18 @@ def test_coupled_road_has_the_papers_straight_stretches(default_scenario, edges)
     assert np.array(intervals[:4]) == pytest.approx(np.array(paper), abs=1.5)
 
 
+@pytest.mark.sumo
 def test_highway_road_has_large_radii(edges):
     assert edges.loc[edges["road"] == "highway", "min_radius_m"].min() >= 500
 
 
+@pytest.mark.sumo
 def test_routes_share_edges(edges):
     routes_per_edge = edges.groupby("edge_id")["route"].nunique()
     assert routes_per_edge.max() >= 3
 
 
+@pytest.mark.sumo
 def test_loop_route_repeats_and_closes(default_scenario, net):
     root = ET.parse(default_scenario.route_file).getroot()
     routes = {r.get("id"): r for r in root.iter("route")}
@@ -87,6 +94,7 @@ def test_loop_route_repeats_and_closes(default_scenario, net):
     assert default_scenario.loop_routes == ("rolling",)
 
 
+@pytest.mark.sumo
 def test_speed_limits_follow_curve_radius(edges):
     spec = NetworkSpec.default()
     curved = edges[np.isfinite(edges["min_radius_m"])]
@@ -98,6 +106,7 @@ def test_speed_limits_follow_curve_radius(edges):
     assert edges["speed_limit_mps"].max() * 3.6 <= 80 + 1e-9
 
 
+@pytest.mark.sumo
 def test_lane_positions_map_onto_the_designed_3d_line(net, truth):
     """Each lane vertex, at the lane position SUMO gives it, is the truth's point there."""
     for edge in net.getEdges():
@@ -111,6 +120,7 @@ def test_lane_positions_map_onto_the_designed_3d_line(net, truth):
             assert np.abs(design - shape[:, k]).max() < 0.005, (edge.getID(), column)
 
 
+@pytest.mark.sumo
 def test_route_file_has_one_vtype_per_truck_with_mass_and_energy_params(default_scenario):
     root = ET.parse(default_scenario.route_file).getroot()
     fleet = read_fleet(default_scenario.route_file)

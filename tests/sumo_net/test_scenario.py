@@ -11,6 +11,7 @@ from sumo_net.show import show_scenario
 from sumo_net.summary import format_table, geometry_summary
 
 
+@pytest.mark.sumo
 def test_same_seed_gives_identical_files(default_scenario, scenario_seed, tmp_path):
     again = build_scenario(None, None, scenario_seed, tmp_path)
     first = default_scenario.net_file.parent
@@ -21,6 +22,7 @@ def test_same_seed_gives_identical_files(default_scenario, scenario_seed, tmp_pa
     assert again.routes == default_scenario.routes
 
 
+@pytest.mark.sumo
 def test_other_seed_changes_the_fleet_not_the_network(default_scenario, scenario_seed, tmp_path):
     other = build_scenario(None, None, scenario_seed + 1, tmp_path)
     assert other.net_file.read_bytes() == default_scenario.net_file.read_bytes()
@@ -28,6 +30,7 @@ def test_other_seed_changes_the_fleet_not_the_network(default_scenario, scenario
     assert other.route_file.read_bytes() != default_scenario.route_file.read_bytes()
 
 
+@pytest.mark.sumo
 def test_geometry_summary_matches_the_truth(default_scenario):
     summary = geometry_summary(default_scenario.net_file.parent).set_index("route")
     truth = pd.read_csv(default_scenario.truth_csv)
@@ -42,6 +45,7 @@ def test_geometry_summary_matches_the_truth(default_scenario):
     assert "mountain_pass" in text and "length [km]" in text
 
 
+@pytest.mark.sumo
 def test_show_writes_a_png_per_route(default_scenario, tmp_path):
     pngs = show_scenario(default_scenario.net_file.parent, tmp_path / "png")
     assert [p.name for p in pngs] == ["default.overview.png"] + [f"default.{r}.png" for r in default_scenario.routes]

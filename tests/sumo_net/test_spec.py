@@ -52,6 +52,7 @@ def test_unknown_route_class_is_rejected():
         NetworkSpec.from_dict(data, "x.toml")
 
 
+@pytest.mark.sumo
 def test_missing_spec_file_is_a_file_not_found_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="nope.toml"):
         build_scenario(tmp_path / "nope.toml", None, 0, tmp_path / "out")

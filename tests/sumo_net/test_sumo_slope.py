@@ -61,6 +61,7 @@ def _stats(error):
     return float(np.sqrt(np.mean(error**2))), float(np.abs(error).max())
 
 
+@pytest.mark.sumo
 def test_every_route_is_driven_end_to_end(drive, probe_scenario):
     lookup, d = drive
     lengths = dict(zip(lookup.routes_, lookup._route_length))
@@ -70,6 +71,7 @@ def test_every_route_is_driven_end_to_end(drive, probe_scenario):
         assert reached.min() <= 0.02 * lengths[route], route
 
 
+@pytest.mark.sumo
 def test_truck_slope_matches_design_chord(drive, record_property):
     lookup, d = drive
     trucks = ~d["probe"]
@@ -81,6 +83,7 @@ def test_truck_slope_matches_design_chord(drive, record_property):
         assert rms <= RMS_LIMIT_DEG and worst <= MAX_LIMIT_DEG, route
 
 
+@pytest.mark.sumo
 def test_probe_slope_matches_design_at_its_front(drive, record_property):
     lookup, d = drive
     for r, route in enumerate(lookup.routes_):
@@ -91,6 +94,7 @@ def test_probe_slope_matches_design_at_its_front(drive, record_property):
         assert rms <= RMS_LIMIT_DEG and worst <= MAX_LIMIT_DEG, route
 
 
+@pytest.mark.sumo
 def test_long_trucks_see_the_chord_not_the_point_slope(drive):
     """Documents SUMO 1.28: on vertical curves a 16.5 m truck's getSlope departs from the point slope."""
     _, d = drive
@@ -100,6 +104,7 @@ def test_long_trucks_see_the_chord_not_the_point_slope(drive):
     assert point_max > 0.3 and point_rms > 5 * chord_rms
 
 
+@pytest.mark.sumo
 def test_sumocfg_loads_and_vtypes_carry_the_truth(default_scenario):
     fleet = read_fleet(default_scenario.route_file)
     libsumo.start(["sumo", "-c", str(default_scenario.sumocfg_file), "--no-warnings", "true"])

@@ -31,6 +31,7 @@ def _user_net(tmp_path, with_z: bool):
     return run_netconvert(tmp_path / "u.nod.xml", tmp_path / "u.edg.xml", tmp_path / "u.net.xml")
 
 
+@pytest.mark.sumo
 def test_truth_of_a_user_net_is_its_grade_and_radius(tmp_path):
     net = _user_net(tmp_path, with_z=True)
     result = load_user_network(net, {"bend": ["ab", "bc"]}, out_dir=tmp_path / "truth")
@@ -46,6 +47,7 @@ def test_truth_of_a_user_net_is_its_grade_and_radius(tmp_path):
     assert len(written) == len(result.truth)
 
 
+@pytest.mark.sumo
 def test_user_truth_of_the_default_net_matches_its_design(default_scenario):
     design = pd.read_csv(default_scenario.truth_csv)
     route = design[design["route"] == "mountain_pass"]
@@ -57,12 +59,14 @@ def test_user_truth_of_the_default_net_matches_its_design(default_scenario):
     assert np.abs(np.interp(route["s_m"], user["s_m"], user["z_m"]) - route["z_m"]).max() < 0.05
 
 
+@pytest.mark.sumo
 def test_net_without_elevation_says_how_to_add_it(tmp_path):
     net = _user_net(tmp_path, with_z=False)
     with pytest.raises(ValueError, match=r"u.net.xml: the network has no elevation.*--heightmap.geotiffs"):
         load_user_network(net, {"bend": ["ab", "bc"]})
 
 
+@pytest.mark.sumo
 def test_bad_routes_and_missing_files(tmp_path):
     net = _user_net(tmp_path, with_z=True)
     with pytest.raises(ValueError, match="route 'r': unknown edge 'zz'"):
