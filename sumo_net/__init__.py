@@ -2,7 +2,6 @@
 
 :mod:`~sumo_net.alignment`: horizontal alignment: straights, arcs, clothoids
 :mod:`~sumo_net.cli`: ``massgrade net build`` and ``massgrade net show``
-:mod:`~sumo_net.exports`: lazy re-exports of a package's public names (PEP 562)
 :mod:`~sumo_net.files`: atomic file writes
 :mod:`~sumo_net.fleet`: the trips of a fleet and the SUMO route file; ``read_fleet`` reads one back
 :mod:`~sumo_net.fleet_spec`: the fleet's description (``FleetSpec``)
@@ -21,7 +20,6 @@
 """
 
 from sumo_net.alignment import MIN_TRUCK_RADIUS_M, Alignment, element_pieces
-from sumo_net.exports import lazy_exports
 from sumo_net.files import (
     write_atomically, write_csv_atomic, write_figure_png, write_json, write_parquet, write_text_atomic,
 )
@@ -45,7 +43,7 @@ __all__ = [
     "FLEET_KEYS", "MIN_TRUCK_RADIUS_M", "RIGID_6T", "ROUTE_CLASSES", "SUMO_ENERGY_AIR_DENSITY", "TRACTOR_40T",
     "TRUCK_CLASSES", "Alignment", "DriverSpec", "FleetEntry", "FleetSpec", "Layout", "NetworkSpec", "Scenario",
     "TruckClass", "TruthLookup", "UserNetworkSpec", "VerticalProfile", "build_scenario", "draw_fleet", "element_pieces",
-    "energy_params", "format_table", "geometry_summary", "lazy_exports", "load_user_network", "read_fleet",
-    "run_netconvert", "scenario_for", "show_scenario", "sumo_binary", "trip_vehicle_id", "write_atomically",
-    "write_csv_atomic", "write_figure_png", "write_json", "write_parquet", "write_routes", "write_text_atomic",
+    "energy_params", "format_table", "geometry_summary", "load_user_network", "read_fleet", "run_netconvert",
+    "scenario_for", "show_scenario", "sumo_binary", "trip_vehicle_id", "write_atomically", "write_csv_atomic",
+    "write_figure_png", "write_json", "write_parquet", "write_routes", "write_text_atomic",
 ]

@@ -5,7 +5,7 @@
 :mod:`~analysis.report.timeseries`: estimate against truth over time for a few representative trucks
 """
 
-from sumo_net.exports import lazy_exports
+from estimators.exports import lazy_exports
 
 __all__ = [
     "Document", "fault_spans", "format_number", "format_p", "map_caption", "representative_trucks", "write_report",

@@ -4,6 +4,7 @@
 :mod:`~runner.bench.estimators`: truck-steps/s of every estimator against its per-truck reference
 :mod:`~runner.bench.loop`: truck-steps/s of the estimators and of the whole loop
 :mod:`~runner.bench.memory`: peak memory of a long, large run
+:mod:`~runner.bench.quick`: ``make bench-quick``: the estimators on every path, one line each
 """
 
 from runner.bench.loop import TRUCKS_PER_LOOP

@@ -14,10 +14,18 @@ carries from one call to the next, so a long log can be fed chunk by chunk.
 
 Fed a recorded run's rows with their recorded slots, each estimator sees the
 arrays it saw in the run and gives bit-identical estimates.
+
+When every variant has a compiled kernel (:mod:`estimators.kernels`), the
+rows are not turned into frames: the rows between two admissions (steps
+where a truck enters a slot) go to the kernels in one call each, the time
+loop inside the kernel, with the frame features computed by numpy over all
+those rows at once.  Each row still steps its slot exactly as the frame
+would, so the estimates are the same bits.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -25,7 +33,11 @@ import numpy as np
 from analysis.rundir import estimate_column
 from estimators.bank import EstimatorBank, VariantSpec
 from estimators.base import FLAG_OUTPUTS
-from estimators.frame import FLAGS, OPTIONAL_SIGNALS, SIGNALS, Frame, VehicleParams
+from estimators.features import FrameFeatures
+from estimators.frame import FLAGS, OPTIONAL_SIGNALS, SIGNALS, VEHICLE_FIELDS, Frame, VehicleParams
+from estimators.kernels import compiled
+from estimators.kernels.inputs import RowInputs, kernel_array
+from estimators.kernels.plan import rows_supported, step_rows
 
 
 class LogError(ValueError):
@@ -71,10 +83,12 @@ class FrameStepper:
             for outputs in self._column_of.values() for output, column in outputs.items()
         }
         self._owner = np.full(capacity, -1, dtype=np.int64)
+        self._codes = np.array(sorted(vehicles), dtype=np.int64)
+        self._constants = {name: np.array([vehicles[code].get(name, np.nan) for code in self._codes], dtype=float)
+                           for name in VEHICLE_FIELDS}
 
-    def _same_truck(self, slot: int, code: int) -> bool:
-        """Whether trip ``code`` in ``slot`` continues the truck of the slot's previous trip."""
-        previous = int(self._owner[slot])
+    def _same_truck(self, previous: int, code: int) -> bool:
+        """Whether trip ``code`` continues the truck of trip ``previous`` in its slot (-1: the slot was empty)."""
         return previous >= 0 and self.trucks.get(previous, previous) == self.trucks.get(code, code)
 
     def step_rows(
@@ -112,11 +126,17 @@ class FrameStepper:
         starts = np.flatnonzero(np.r_[True, t_s[1:] != t_s[:-1]])
         ends = np.r_[starts[1:], len(t_s)]
         out = {name: np.empty(len(t_s), dtype=dtype) for name, dtype in self.columns.items()}
+        if compiled() and rows_supported(self.bank):
+            self._step_series(starts, dt, np.asarray(slot, dtype=np.int64), np.asarray(truck, dtype=np.int64),
+                              signals, out)
+            return out
         for start, end in zip(starts, ends):
             at, codes = slot[start:end], truck[start:end]
             new = self._owner[at] != codes
             if new.any():
-                next_trip = np.array([self._same_truck(s, code) for s, code in zip(at[new], codes[new])], dtype=bool)
+                previous = self._owner[at[new]]
+                next_trip = np.array([self._same_truck(int(p), int(c)) for p, c in zip(previous, codes[new])],
+                                     dtype=bool)
                 for s, code in zip(at[new], codes[new]):
                     self.vehicle.assign(np.array([s]), **self.vehicles[code])
                 self._owner[at[new]] = codes[new]
@@ -132,3 +152,48 @@ class FrameStepper:
                 for output, values in outputs.items():
                     out[self._column_of[variant][output]][start:end] = values[at]
         return out
+
+    def _admissions(self, slot: np.ndarray, truck: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows whose trip differs from the slot's previous one (a trip entering it), and of those the ones
+        continuing the truck of that previous trip (:meth:`_same_truck`); updates the owners."""
+        order = np.argsort(slot, kind="stable")
+        by_slot, trips = slot[order], truck[order]
+        first = np.r_[True, by_slot[1:] != by_slot[:-1]]
+        previous = np.where(first, self._owner[by_slot], np.r_[-1, trips[:-1]])
+        new, next_trip = np.empty(len(slot), dtype=bool), np.zeros(len(slot), dtype=bool)
+        new[order] = previous != trips
+        for row in np.flatnonzero(new[order]):
+            next_trip[order[row]] = self._same_truck(int(previous[row]), int(trips[row]))
+        last = np.r_[by_slot[1:] != by_slot[:-1], True]
+        self._owner[by_slot[last]] = trips[last]
+        return new, next_trip
+
+    def _admit(self, slot: np.ndarray, truck: np.ndarray, admitted: np.ndarray, next_trip: np.ndarray) -> None:
+        """The trips of rows ``admitted`` enter their slots: constants, then a reset or a trip start."""
+        for row in admitted:
+            self.vehicle.assign(slot[row:row + 1], **self.vehicles[truck[row]])
+        self.bank.reset(slot[admitted[~next_trip[admitted]]])
+        self.bank.start_trip(slot[admitted[next_trip[admitted]]])
+
+    def _step_series(self, starts: np.ndarray, dt: np.ndarray, slot: np.ndarray, truck: np.ndarray,
+                     signals: Mapping[str, np.ndarray], out: dict[str, np.ndarray]) -> None:
+        """The compiled path of :meth:`step_rows`: one kernel call per family for the rows between admissions."""
+        n_rows = len(slot)
+        step_of_row = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n_rows]))
+        dt_rows = dt[starts][step_of_row]  # a step's frame takes its first row's Δt
+        new, next_trip = self._admissions(slot, truck)
+        bounds = np.unique(np.r_[0, starts[np.unique(step_of_row[new])], n_rows])
+        constants = {name: values[np.searchsorted(self._codes, truck)] for name, values in self._constants.items()}
+        for start, end in itertools.pairwise(bounds):
+            self._admit(slot, truck, start + np.flatnonzero(new[start:end]), next_trip)
+            rows = slice(start, end)
+            frame = Frame(t_s=np.nan, dt_s=np.nan, active=np.ones(end - start, dtype=bool),
+                          **{name: kernel_array(signals[name][rows], bool if name in FLAGS else np.float64)
+                             for name in SIGNALS + FLAGS if name in signals or name not in OPTIONAL_SIGNALS})
+            vehicle = VehicleParams(**{name: values[rows] for name, values in constants.items()})
+            inputs = RowInputs(FrameFeatures(frame, vehicle), slot[rows], dt_rows[rows], vehicle.mass_true_kg)
+            for variant, outputs in step_rows(self.bank, inputs).items():
+                for output, values in outputs.items():
+                    out[self._column_of[variant][output]][rows] = values
+            last = end - 1 - np.unique(slot[rows][::-1], return_index=True)[1]
+            self.bank.previous_speed_[slot[last]] = frame.wheel_speed_mps[last - start]

@@ -8,7 +8,7 @@
 :mod:`~runner.sim.sumo_io`: everything said to and heard from SUMO, through libsumo
 """
 
-from sumo_net.exports import lazy_exports
+from estimators.exports import lazy_exports
 
 __all__ = [
     "CHECKPOINT_VERSION", "HEADER", "ChunkedRecorder", "FleetFullError", "FleetLoop", "FleetReader", "LoopOutcome",

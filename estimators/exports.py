@@ -12,6 +12,8 @@ import its exports eagerly in ``__init__``; it declares them in a table instead:
 
 ``from runner.sim import SlotTable`` then imports ``runner.sim.slots`` only then; the
 package's ``__all__``, ``dir()`` and star-import list the names as if they were eager.
+The helper lives here, in the one package of ours that imports no other, so that every
+package may use it.
 """
 
 from __future__ import annotations
@@ -25,23 +27,31 @@ def lazy_exports(package: str, exports: Sequence[str], modules: Mapping[str, Seq
                  ) -> tuple[Callable[[str], object], Callable[[], list[str]]]:
     """The module-level ``__getattr__`` and ``__dir__`` of ``package`` for the names of ``modules``.
 
+    Call it at the end of the package's ``__init__``: the names of ``exports`` that
+    ``modules`` does not list must be defined there already.
+
     Parameters
     ----------
     package : str
         The package's ``__name__``.
     exports : sequence of str
-        The package's ``__all__``; it must hold exactly the names of ``modules``.
+        The package's ``__all__``: the names of ``modules`` and those ``__init__`` defines itself.
     modules : mapping of str to sequence of str
         Module name -> the names the package re-exports from it.
 
     Raises
     ------
     ValueError
-        When ``exports`` and the names of ``modules`` differ, or a name is given twice.
+        A name of ``modules`` is not in ``exports`` or is given twice, or a name of
+        ``exports`` is neither in ``modules`` nor defined in the package.
     """
     home = {name: module for module, names in modules.items() for name in names}
-    if sorted(home) != sorted(exports) or len(home) != sum(len(names) for names in modules.values()):
-        raise ValueError(f"{package}: the lazy exports {sorted(home)} differ from __all__ {sorted(exports)}")
+    defined = vars(sys.modules[package])
+    undeclared = sorted(set(home) - set(exports))
+    missing = sorted(name for name in exports if name not in home and name not in defined)
+    if undeclared or missing or len(home) != sum(len(names) for names in modules.values()):
+        raise ValueError(f"{package}: the lazy exports and __all__ disagree (not in __all__: {undeclared}; "
+                         f"neither lazy nor defined: {missing}; or a name is given twice)")
 
     def __getattr__(name: str) -> object:
         if name not in home:
