@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import pandas as pd
 import pyarrow as pa
@@ -56,9 +56,19 @@ def write_csv_atomic(frame: pd.DataFrame, path: Path, float_format: str = "%.10g
     return write_text_atomic(path, frame.to_csv(index=False, float_format=float_format, lineterminator="\n"))
 
 
-def write_parquet(path: Path, table: pa.Table) -> Path:
-    """Write an Arrow table to parquet atomically."""
-    return write_atomically(path, lambda tmp: pq.write_table(table, tmp))
+def write_parquet(path: Path, table: pa.Table, row_group_sizes: Sequence[int] | None = None) -> Path:
+    """Write an Arrow table to parquet atomically; with ``row_group_sizes`` (rows, summing to the table's) one
+    row group of each length, in order."""
+    if row_group_sizes is None:
+        return write_atomically(path, lambda tmp: pq.write_table(table, tmp))
+
+    def write(tmp: Path) -> None:
+        with pq.ParquetWriter(tmp, table.schema) as writer:
+            offset = 0
+            for size in row_group_sizes:
+                writer.write_table(table.slice(offset, size), row_group_size=size)
+                offset += size
+    return write_atomically(path, write)
 
 
 def write_json(path: Path, data: Any) -> Path:

@@ -24,7 +24,8 @@ from analysis.rundir.layout import (
     BATCH_FILE, DATASET_DIR, DATASET_TABLES, RUN_COLUMN, SUMMARY_FILE, dataset_part_name, dataset_partition,
 )
 from analysis.rundir.records import read_batch_record
-from analysis.rundir.runs import chunk_paths, load_summary
+from analysis.rundir.runs import load_summary
+from analysis.rundir.steps import chunk_paths
 
 _PARTITIONING = ds.partitioning(pa.schema([(RUN_COLUMN, pa.string())]), flavor="hive")
 

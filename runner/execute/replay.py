@@ -49,13 +49,14 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from analysis.metrics.summary import summarize_run
 from analysis.rundir import (
     CHUNK_GLOB, EXPERIMENT_FILE, SCENARIO_DIR, STEPS_DIR, TRIP_COLUMN, TRUCKS_FILE, chunk_index, chunk_paths, estimate_variant,
     read_experiment, read_manifest, read_run_record, read_trucks, remove_results, replay_dir_name, sensor_column,
-    vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record, write_summary,
+    time_order, vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record, write_summary,
 )
 from estimators.bank import TRUE_MASS, VariantSpec, validate_variants
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
@@ -166,8 +167,11 @@ def _replay_chunk(table: pa.Table, stepper: FrameStepper, code_of: dict[str, int
                   checked: list[str], recorded_names: set[str]) -> tuple[pa.Table, set[str]]:
     """One recorded chunk with its estimates replaced by the replayed ones; the checked columns that differ.
 
-    An output the recording lacks (recorded by older code) differs too.
+    The rows are stepped in recorded order (:func:`analysis.rundir.time_order`), one frame per step;
+    :func:`analysis.rundir.write_chunk` lays them out again.  An output the recording lacks (recorded by
+    older code) differs too.
     """
+    table = table.take(pa.array(time_order(table["t_s"].to_numpy(), table["slot"].to_numpy())))
     signals = {name: table[sensor_column(name)].to_numpy() for name in SIGNALS + FLAGS
                if sensor_column(name) in table.column_names}  # an older recording lacks the optional signals
     estimates = stepper.step_rows(table["t_s"].to_numpy(), step_s, table["slot"].to_numpy(),
@@ -230,7 +234,7 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
         written.append(write_chunk(out_dir, chunk_index(path.name), replayed))
         differing |= differ
         rows += table.num_rows
-        last_t = float(table["t_s"][-1].as_py()) if table.num_rows else last_t
+        last_t = float(pc.max(table["t_s"]).as_py()) if table.num_rows else last_t
         write_manifest(out_dir, "running", written, rows, last_t, 1, step_s)
     wall_s = time.perf_counter() - t0
     for stale in (out_dir / STEPS_DIR).glob(CHUNK_GLOB):

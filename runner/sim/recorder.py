@@ -4,7 +4,8 @@ Each step the runner hands the recorder one ``(capacity,)`` array per column
 (truth, sensor readings, every estimator's outputs).  The recorder gathers the
 occupied slots of each into a row buffer (one gather per column, nothing
 per truck); every ``steps_per_chunk`` recorded steps the buffer becomes
-``steps/part-NNNNN.parquet``, written atomically.  After every chunk
+``steps/part-NNNNN.parquet``, written atomically by :func:`analysis.rundir.write_chunk`
+(sorted by truck, in row groups of whole trucks, so readers can prune).  After every chunk
 ``manifest.json`` is rewritten (atomically) with the chunks done and the last
 simulated time, so a run that is killed leaves every completed chunk readable
 and says where it stopped.

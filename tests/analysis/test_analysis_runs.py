@@ -19,7 +19,7 @@ def test_chunk_paths_are_the_manifest_chunks_in_order_not_temp_or_unlisted_files
 def test_read_steps_concatenates_the_listed_chunks_with_categorical_ids(hand_made_run):
     steps = read_steps(hand_made_run)
     assert len(steps) == 200  # the unlisted 5-row chunk is not read
-    assert steps["t_s"].is_monotonic_increasing
+    assert steps.groupby("truck_id", observed=True)["t_s"].agg(lambda t: t.is_monotonic_increasing).all()
     assert isinstance(steps["truck_id"].dtype, pd.CategoricalDtype)
     assert isinstance(steps["edge"].dtype, pd.CategoricalDtype)
     assert steps.groupby("truck_id", observed=True).size().to_dict() == {"truck_a": 100, "truck_b": 100}
@@ -57,7 +57,7 @@ def test_read_trucks_gives_the_truck_table(hand_made_run):
     assert list(trucks["mass_true_kg"]) == [10_000.0, 20_000.0]
 
 
-def test_truck_row_counts_count_each_trucks_rows_in_the_order_they_first_appear(hand_made_run):
+def test_truck_row_counts_count_each_trucks_rows_in_truck_id_order(hand_made_run):
     counts = truck_row_counts(hand_made_run)
     assert counts.to_dict() == {"truck_a": 100, "truck_b": 100} and list(counts.index) == ["truck_a", "truck_b"]
     assert counts.sum() == len(read_steps(hand_made_run, ["t_s"]))

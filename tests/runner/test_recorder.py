@@ -15,7 +15,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from analysis.rundir import STEPS_DIR, chunk_name, read_manifest
+from analysis.rundir import STEPS_DIR, chunk_name, read_manifest, time_order
 from runner.sim.recorder import ChunkedRecorder
 from sumo_net.files import write_atomically, write_json
 
@@ -72,13 +72,18 @@ def test_chunks_hold_the_occupied_slots_of_their_steps(tmp_path):
         table = pq.read_table(tmp_path / STEPS_DIR / name)
         assert table.num_rows == sum(_active(s).sum() for s in steps)
     rows = _read_all(tmp_path).to_pandas()
-    expected = [(s, slot) for s in range(9) for slot in np.flatnonzero(_active(s))]
+    # each chunk by truck (slot k holds truck code k here), each truck's rows in time order
+    expected = [(s, slot) for k in range(5) for slot in range(CAPACITY) for s in (2 * k, 2 * k + 1)
+                if s < 9 and _active(s)[slot]]
     np.testing.assert_array_equal(rows["t_s"], [_time(s) for s, _ in expected])
     np.testing.assert_array_equal(rows["slot"], [slot for _, slot in expected])
     np.testing.assert_array_equal(rows["value"], [100.0 * s + slot for s, slot in expected])
     np.testing.assert_array_equal(rows["flag"], [slot == s % CAPACITY for s, slot in expected])
     np.testing.assert_array_equal(rows["gear"], [slot + s for s, slot in expected])
     assert recorder.rows_written == len(expected)
+    recorded = rows.iloc[time_order(rows["t_s"].to_numpy(), rows["slot"].to_numpy())]
+    assert list(zip(recorded["t_s"], recorded["slot"])) == [(_time(s), slot) for s in range(9)
+                                                          for slot in np.flatnonzero(_active(s))]
 
 
 def test_columns_keep_their_dtypes_and_ids_are_dictionary_encoded(tmp_path):
