@@ -128,7 +128,7 @@ def accuracy_sums(steps: pd.DataFrame, by: list[str], variants: dict[str, list[s
                          index=steps.index)
     terms = pd.DataFrame({f"{name}:{pair}": METRICS[name].term(errors[pair])
                           for name in POOLED_METRICS for pair in errors.columns}, index=steps.index)
-    frame = pd.concat([errors, modes, terms], axis=1).join(steps[list(by) + ["truck_id"]])
+    frame = pd.concat([errors, modes, terms], axis=1).join(steps[[*by, "truck_id"]])
     grouped = frame.groupby(list(by), observed=True, sort=True)
     counts = grouped[[*errors.columns, *modes.columns]].count().add_prefix("n:")
     table = pd.concat([pd.DataFrame({"n_samples": grouped.size(), "n_trucks": grouped["truck_id"].nunique()}),
@@ -259,9 +259,10 @@ def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
     steps = read_steps(run_dir, list(dict.fromkeys(wanted)), trucks)
     steps = steps[scored_mask(steps, warmup_s)].reset_index(drop=True) if len(steps) else steps
     facts = truck_facts(run_dir)
-    ids = steps["truck_id"].astype(str)
+    ids = steps["truck_id"].astype("category").array  # each fact looked up once per truck, then taken by code
+    codes, names = np.asarray(ids.codes), ids.categories.astype(str)
     for name in TRUCK_FACTS:
-        steps[name] = ids.map(facts[name]).to_numpy()
+        steps[name] = facts[name].reindex(names).to_numpy()[codes]
     steps["truck_class"] = pd.Categorical(steps["truck_class"], categories=sorted(facts["truck_class"].unique()))
     return ScoredRun(run_dir, add_errors(steps, variants), variants)
 

@@ -97,7 +97,8 @@ def _read(dataset: ds.Dataset, columns: list[str] | None, runs: list[str] | None
     if columns is not None:
         unknown = [c for c in columns if c not in names]
         if unknown:
-            raise ValueError(f"{batch_dir}: no column {unknown[0]!r} in the batch dataset (columns: {', '.join(names)})")
+            raise ValueError(
+                f"{batch_dir}: no column {unknown[0]!r} in the batch dataset (columns: {', '.join(names)})")
         columns = [RUN_COLUMN, *(c for c in columns if c != RUN_COLUMN)]
     else:
         columns = [RUN_COLUMN, *(c for c in names if c != RUN_COLUMN)]

@@ -54,9 +54,10 @@ import pyarrow.parquet as pq
 
 from analysis.metrics.summary import summarize_run
 from analysis.rundir import (
-    CHUNK_GLOB, EXPERIMENT_FILE, SCENARIO_DIR, STEPS_DIR, TRIP_COLUMN, TRUCKS_FILE, chunk_index, chunk_paths, estimate_variant,
-    read_experiment, read_manifest, read_run_record, read_trucks, remove_results, replay_dir_name, sensor_column,
-    time_order, vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record, write_summary,
+    CHUNK_GLOB, EXPERIMENT_FILE, SCENARIO_DIR, STEPS_DIR, TRIP_COLUMN, TRUCKS_FILE, chunk_index, chunk_paths,
+    estimate_variant, read_experiment, read_manifest, read_run_record, read_trucks, remove_results, replay_dir_name,
+    sensor_column, time_order, vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record,
+    write_summary,
 )
 from estimators.bank import TRUE_MASS, VariantSpec, validate_variants
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS

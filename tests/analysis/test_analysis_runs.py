@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from itertools import chain
+
 import pandas as pd
 import pytest
 
@@ -75,7 +77,8 @@ def test_partition_keeps_whole_trucks_in_order_within_the_row_limit():
 def test_reading_a_group_of_trucks_gives_exactly_their_rows_in_recorded_order(tiny_run):
     everything = read_steps(tiny_run, ["t_s", "truck_id", "edge", "imm_ckf.slope_rad"])
     groups = truck_groups(tiny_run, max_rows=700)
-    assert len(groups) >= 3 and sorted(sum(groups, [])) == sorted(everything["truck_id"].astype(str).unique())
+    assert len(groups) >= 3
+    assert sorted(chain.from_iterable(groups)) == sorted(everything["truck_id"].astype(str).unique())
     assert truck_groups(tiny_run) == [list(truck_row_counts(tiny_run).index)]  # a small run is one group
     for group in groups:
         part = read_steps(tiny_run, ["t_s", "truck_id", "edge", "imm_ckf.slope_rad"], trucks=group)

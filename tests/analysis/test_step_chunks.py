@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from itertools import chain
+
 import numpy as np
 import pandas as pd
 import pyarrow as pa
@@ -48,8 +50,8 @@ def test_a_chunk_is_sorted_by_truck_in_row_groups_of_whole_trucks_with_their_id_
     assert (rows.groupby("truck_id", observed=True)["t_s"].agg(lambda t: t.is_monotonic_increasing)).all()
     sizes = [first.metadata.row_group(k).num_rows for k in range(first.metadata.num_row_groups)]
     assert sizes == [25, 25, 10]  # 5 trucks of 5 rows, 5 more, the last 2
-    ranges = [(first.metadata.row_group(k).column(1).statistics.min, first.metadata.row_group(k).column(1).statistics.max)
-              for k in range(3)]
+    stats = [first.metadata.row_group(k).column(1).statistics for k in range(3)]
+    ranges = [(s.min, s.max) for s in stats]
     assert ranges == [("truck_00", "truck_04"), ("truck_05", "truck_09"), ("truck_10", "truck_11")]
 
 
@@ -82,7 +84,7 @@ def test_reading_trucks_reads_only_the_row_groups_that_hold_them(many_trucks):
 def test_truck_groups_are_consecutive_in_id_order_and_read_every_row_once(many_trucks):
     run_dir, recorded = many_trucks
     groups = truck_groups(run_dir, max_rows=30)
-    assert sum(groups, []) == TRUCKS and len(groups) > 3
+    assert list(chain.from_iterable(groups)) == TRUCKS and len(groups) > 3
     parts = [read_steps(run_dir, ["t_s", "truck_id", "value"], trucks=group) for group in groups]
     assert sum(map(len, parts)) == len(recorded)
     assert all(set(part["truck_id"].astype(str)) == set(group) for part, group in zip(parts, groups))
