@@ -31,10 +31,10 @@ from analysis.rundir.records import (
     read_experiment, read_json, read_manifest, read_run_record, record_version, remove_results, version_error,
     write_batch_record, write_experiment, write_manifest, write_run_record,
 )
-from analysis.rundir.runs import load_summary, read_trucks, write_summary, write_trucks
+from analysis.rundir.runs import load_summary, read_trucks, write_chunk, write_summary, write_trucks
 from analysis.rundir.steps import (
     MAX_ROWS_PER_GROUP, ROW_GROUP_ROWS, StepChunks, chunk_paths, partition_trucks, read_steps, step_columns,
-    time_order, trip_ids, truck_groups, truck_row_counts, write_chunk,
+    time_order, trip_ids, truck_groups, truck_row_counts,
 )
 
 __all__ = [

@@ -1,8 +1,8 @@
-"""Read and write a run directory's tables besides the step chunks: the truck table and the summary.
+"""Read and write a run directory's tables: the truck table, the summary; write the step chunks.
 
 The layout and its names are :mod:`analysis.rundir.layout`'s; the JSON
 records (manifest, run, experiment) are :mod:`analysis.rundir.records`'; the
-step chunks, read in truck groups, :mod:`analysis.rundir.steps`'.
+step chunks' layout and their pruned reads, in truck groups, :mod:`analysis.rundir.steps`'.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ from pathlib import Path
 import pandas as pd
 import pyarrow as pa
 
-from analysis.rundir.layout import SUMMARY_FILE, TRIP_COLUMN, TRUCKS_FILE
+from analysis.rundir.layout import STEPS_DIR, SUMMARY_FILE, TRIP_COLUMN, TRUCKS_FILE, chunk_name
+from analysis.rundir.steps import by_truck
 from sumo_net.files import write_parquet
 from sumo_net.fleet import trip_vehicle_id
 
@@ -37,6 +38,19 @@ def read_trucks(run_dir: Path) -> pd.DataFrame:
 def write_trucks(run_dir: str | Path, table: pa.Table) -> Path:
     """Write the run's truck table (``trucks.parquet``, atomically)."""
     return write_parquet(Path(run_dir) / TRUCKS_FILE, table)
+
+
+def write_chunk(run_dir: str | Path, index: int, table: pa.Table) -> str:
+    """Write the ``index``-th step chunk (``steps/part-NNNNN.parquet``, atomically), sorted by truck in row groups
+    of whole trucks (:func:`analysis.rundir.steps.by_truck`); its name.
+
+    A chunk is part of the run once the manifest lists it
+    (:func:`analysis.rundir.records.write_manifest`).
+    """
+    name = chunk_name(index)
+    table, row_groups = by_truck(table)
+    write_parquet(Path(run_dir) / STEPS_DIR / name, table, row_groups)
+    return name
 
 
 def write_summary(directory: str | Path, summary: pd.DataFrame) -> Path:

@@ -1,8 +1,8 @@
 """The step chunks of a run: their layout on disk, the row-group index, pruned reads and truck groups.
 
 A chunk ``steps/part-NNNNN.parquet`` holds the recorded rows of a span of
-simulated time.  :func:`write_chunk` sorts them by truck id (a stable sort:
-each truck's rows stay in time order, a truck's later trips after its
+simulated time.  :func:`analysis.rundir.write_chunk` (:func:`by_truck`) sorts them
+by truck id (a stable sort: each truck's rows stay in time order, a truck's later trips after its
 earlier ones) and writes them in row groups of whole trucks, a new row group
 starting at the first truck boundary after :data:`ROW_GROUP_ROWS` rows.
 Each row group's parquet statistics hold the smallest and the largest truck
@@ -33,15 +33,14 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from analysis.rundir.layout import STEPS_DIR, TRIP_COLUMN, chunk_name
+from analysis.rundir.layout import STEPS_DIR, TRIP_COLUMN
 from analysis.rundir.records import read_manifest
-from sumo_net.files import write_parquet
 from sumo_net.fleet import trip_vehicle_id
 
 #: Recorded rows per truck group (:meth:`StepChunks.groups`).  A group's DataFrame takes about
 #: 8 bytes × columns × rows (docs/findings/run_directory.md: a few hundred MB for the widest reader).
 MAX_ROWS_PER_GROUP = 700_000
-#: Rows after which a chunk's next truck starts a new row group (:func:`write_chunk`).
+#: Rows after which a chunk's next truck starts a new row group (:func:`by_truck`).
 ROW_GROUP_ROWS = 8192
 
 
@@ -73,21 +72,13 @@ def row_group_sizes(ranks: np.ndarray, target_rows: int = ROW_GROUP_ROWS) -> lis
     return [*sizes, int(len(ranks) - start)] if len(ranks) else []
 
 
-def write_chunk(run_dir: str | Path, index: int, table: pa.Table) -> str:
-    """Write the ``index``-th step chunk (``steps/part-NNNNN.parquet``, atomically) in the layout of the module
-    docstring; its name.
-
-    A chunk is part of the run once the manifest lists it
-    (:func:`analysis.rundir.records.write_manifest`).
-    """
-    name = chunk_name(index)
-    sizes = None
-    if "truck_id" in table.column_names and table.num_rows:
-        ranks = truck_ranks(table["truck_id"])
-        order = np.argsort(ranks, kind="stable")
-        table, sizes = table.take(pa.array(order)), row_group_sizes(ranks[order], ROW_GROUP_ROWS)
-    write_parquet(Path(run_dir) / STEPS_DIR / name, table, sizes)
-    return name
+def by_truck(table: pa.Table) -> tuple[pa.Table, list[int] | None]:
+    """A chunk's rows in the layout of the module docstring and its row-group lengths (None without ``truck_id``)."""
+    if "truck_id" not in table.column_names or not table.num_rows:
+        return table, None
+    ranks = truck_ranks(table["truck_id"])
+    order = np.argsort(ranks, kind="stable")
+    return table.take(pa.array(order)), row_group_sizes(ranks[order], ROW_GROUP_ROWS)
 
 
 def time_order(t_s: np.ndarray, slot: np.ndarray) -> np.ndarray:
