@@ -27,8 +27,8 @@ Metrics (``metric``): the map's of :data:`analysis.metrics.registry.COMMAND_METR
 — ``rmse``, ``bias``, ``median_truck_p95``, ``n_samples``, ``n_trucks``
 (:mod:`analysis.maps.segments`); errors on the registry's relative scale,
 degrees (slope) or % of the true mass (mass).  The run is read one truck group at a time
-(:func:`analysis.metrics.samples.iter_scored`); every table and profile is merged
-exactly across groups.
+(:class:`MapPass`, :func:`analysis.metrics.samples.scan_scored`, which the report shares with its
+condition table); every table and profile is merged exactly across groups.
 """
 
 from __future__ import annotations
@@ -48,7 +48,9 @@ from analysis.rundir import (
 )
 from analysis.maps.segments import COUNT_METRICS, SEGMENT_M, SegmentAccuracy, station_m, truck_bin_means
 from analysis.metrics.registry import COUNT_UNITS, METRICS, check_metric
-from analysis.metrics.samples import SAMPLE_UNITS, error_column, iter_scored, metric_column, scored_variants
+from analysis.metrics.samples import (
+    SAMPLE_UNITS, ScoredRun, error_column, metric_column, scan_scored, scored_variants,
+)
 from sumo_net.files import write_csv_atomic
 from sumo_net.scenario import Scenario
 
@@ -131,7 +133,8 @@ def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, 
     unit = SAMPLE_UNITS[quantity]
     label = f"{quantity} {words} [{unit}]" if kind != "count" else words
     shapes = NetworkShapes.read(scenario.net_file)
-    ends = {route: (rows["edge_id"].iloc[0], rows["edge_id"].iloc[-1]) for route, rows in edges.groupby("route", sort=False)}
+    ends = {route: (rows["edge_id"].iloc[0], rows["edge_id"].iloc[-1])
+            for route, rows in edges.groupby("route", sort=False)}
     stem = f"network_{quantity}_{metric}"
     title = f"run {run_id}: {label} per network edge, over every truck that drove it"
     if kind == "count":  # the same for every estimator: one panel
@@ -186,8 +189,8 @@ class RouteProfiles:
         for route, width in self.widths.items():
             on_route = routes_of == route
             for v in self.slope_estimators:
-                self.slope_means[route, v].append(truck_bin_means(
-                    s_m[on_route], steps[estimate_column(v, "slope_rad")].to_numpy()[on_route], ids[on_route], self.segment_m))
+                slope = steps[estimate_column(v, "slope_rad")].to_numpy()[on_route]
+                self.slope_means[route, v].append(truck_bin_means(s_m[on_route], slope, ids[on_route], self.segment_m))
             for v in self.plotted:
                 self.error_means[route, v].append(truck_bin_means(
                     s_m[on_route], steps[error_column(v, self.quantity)].to_numpy()[on_route], ids[on_route], width))
@@ -201,6 +204,63 @@ class RouteProfiles:
         profiles = {v: distance_profile(self.error_means[route, v], self.widths[route]) for v in self.plotted}
         written.append(plot_along(route, truth, edge_starts_m, profiles, self.quantity, out / f"along_{route}.png"))
         return written
+
+
+class MapPass:
+    """The per-group part of :func:`run_map`: the segment tables and the route profiles, truck group by truck group.
+
+    A :class:`analysis.metrics.samples.ScoredReader` (:func:`analysis.metrics.samples.scan_scored`); the
+    parameters are :func:`run_map`'s, :meth:`write` writes the maps.
+    """
+
+    columns = ("edge", "lane_pos_m")
+
+    def __init__(self, run_dir: Path, routes: list[str] | None = None, estimators: list[str] | None = None,
+                 quantity: str = "slope", bin_m: float | None = None, segment_m: float = SEGMENT_M) -> None:
+        self.run_dir, self.quantity, self.estimators = Path(run_dir), quantity, estimators
+        variants = scored_variants(self.run_dir, estimators)
+        self.plotted = estimators_of(variants, quantity, self.run_dir)
+        self.scenario = Scenario.from_dir(self.run_dir / SCENARIO_DIR)
+        self.routes = select_routes(list(self.scenario.routes), routes, self.scenario.edges_csv)
+        self.truth, edges = pd.read_csv(self.scenario.truth_csv), pd.read_csv(self.scenario.edges_csv)
+        self.edges = edges[edges["route"].isin(self.routes)]
+        widths = {route: bin_m if bin_m is not None else np.ptp(self.truth.loc[self.truth["route"] == route,
+                                                                                  "s_m"].to_numpy()) / PROFILE_BINS
+                  for route in self.routes}
+        self.tables_ = SegmentAccuracy(self.edges, variants, segment_m)
+        self.profiles_ = RouteProfiles([v for v, qs in variants.items() if "slope" in qs], self.plotted, quantity,
+                                       segment_m, widths)
+        self.n_scored_ = 0
+
+    def add(self, piece: ScoredRun) -> None:
+        """Add one truck group's scored samples on the chosen routes."""
+        steps = piece.steps[piece.steps["route"].isin(self.routes)].reset_index(drop=True)
+        s = station_m(steps, self.truth)
+        self.tables_.add(steps, s)
+        self.profiles_.add(steps, s)
+        self.n_scored_ += len(piece.steps)
+
+    def write(self, out_dir: str | Path | None = None, metric: str = "rmse",
+              per_estimator: bool | None = None) -> MapResult:
+        """Write the tables, the edgeData file and the PNGs of the groups added (:func:`run_map`)."""
+        if not self.n_scored_:
+            raise ValueError(f"{self.run_dir}: no scored samples (no recorded step after the warm-up); nothing to map")
+        tables = {"edges.csv": self.tables_.network_edges, "route_edges.csv": self.tables_.route_edges,
+                  "segments.csv": self.tables_.segments}
+        out = Path(out_dir) if out_dir is not None else self.run_dir / "maps"
+        out.mkdir(parents=True, exist_ok=True)
+        written = [write_csv_atomic(table, out / name) for name, table in tables.items()]
+        manifest = read_manifest(self.run_dir)
+        run_id = read_experiment(self.run_dir).get("run_id", self.run_dir.name)
+        written.append(write_edgedata(tables["edges.csv"], out / "edgedata.xml", 0.0, float(manifest["last_t_s"]),
+                                      run_id, float(manifest["step_s"]) * int(manifest["record_every"])))
+        by_name = self.estimators is not None if per_estimator is None else per_estimator
+        written += _network_pngs(self.scenario, self.edges, tables["edges.csv"], self.plotted, by_name,
+                                 self.quantity, metric, run_id, out)
+        for route in self.routes:
+            written += self.profiles_.plot(route, self.truth[self.truth["route"] == route],
+                                           self.edges.loc[self.edges["route"] == route, "s_start_m"].to_numpy(), out)
+        return MapResult(tables["edges.csv"], tables["route_edges.csv"], tables["segments.csv"], written)
 
 
 def run_map(
@@ -248,40 +308,9 @@ def run_map(
     """
     run_dir = Path(run_dir)
     _check_inputs(run_dir, metric, segment_m, bin_m)
-    variants = scored_variants(run_dir, estimators)
-    plotted = estimators_of(variants, quantity, run_dir)
-    scenario = Scenario.from_dir(run_dir / SCENARIO_DIR)
-    chosen_routes = select_routes(list(scenario.routes), routes, scenario.edges_csv)
-    truth, edges = pd.read_csv(scenario.truth_csv), pd.read_csv(scenario.edges_csv)
-    edges = edges[edges["route"].isin(chosen_routes)]
-    widths = {route: bin_m if bin_m is not None else np.ptp(truth.loc[truth["route"] == route, "s_m"].to_numpy())
-              / PROFILE_BINS for route in chosen_routes}
-    tables = SegmentAccuracy(edges, variants, segment_m)
-    profiles = RouteProfiles([v for v, qs in variants.items() if "slope" in qs], plotted, quantity, segment_m, widths)
-    n_scored = 0
-    for piece in iter_scored(run_dir, ["edge", "lane_pos_m"], estimators):
-        steps = piece.steps[piece.steps["route"].isin(chosen_routes)].reset_index(drop=True)
-        s = station_m(steps, truth)
-        tables.add(steps, s)
-        profiles.add(steps, s)
-        n_scored += len(piece.steps)
-    if not n_scored:
-        raise ValueError(f"{run_dir}: no scored samples (no recorded step after the warm-up); nothing to map")
-    result_tables = {"edges.csv": tables.network_edges, "route_edges.csv": tables.route_edges,
-                     "segments.csv": tables.segments}
-    out = Path(out_dir) if out_dir is not None else run_dir / "maps"
-    out.mkdir(parents=True, exist_ok=True)
-    written = [write_csv_atomic(table, out / name) for name, table in result_tables.items()]
-    manifest = read_manifest(run_dir)
-    run_id = read_experiment(run_dir).get("run_id", run_dir.name)
-    written.append(write_edgedata(result_tables["edges.csv"], out / "edgedata.xml", 0.0, float(manifest["last_t_s"]),
-                                  run_id, float(manifest["step_s"]) * int(manifest["record_every"])))
-    by_name = estimators is not None if per_estimator is None else per_estimator
-    written += _network_pngs(scenario, edges, result_tables["edges.csv"], plotted, by_name, quantity, metric, run_id, out)
-    for route in chosen_routes:
-        written += profiles.plot(route, truth[truth["route"] == route],
-                                 edges.loc[edges["route"] == route, "s_start_m"].to_numpy(), out)
-    return MapResult(result_tables["edges.csv"], result_tables["route_edges.csv"], result_tables["segments.csv"], written)
+    pending = MapPass(run_dir, routes, estimators, quantity, bin_m, segment_m)
+    scan_scored(run_dir, [pending], estimators)
+    return pending.write(out_dir, metric, per_estimator)
 
 
 def write_maps(run_dir: str | Path, out_dir: str | Path | None = None, estimators: list[str] | None = None,

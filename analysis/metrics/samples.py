@@ -15,8 +15,9 @@ metrics (:data:`analysis.metrics.registry.POOLED_METRICS`: ``rmse``, ``bias``)
 with non-finite errors left out, and n_samples, n_trucks.
 
 A large run is read one truck group at a time (:func:`iter_scored`,
-:func:`analysis.rundir.truck_groups`).  Pooled metrics merge exactly across
-groups through their sufficient statistics (:func:`accuracy_sums`,
+:meth:`analysis.rundir.StepChunks.groups`); :func:`scan_scored` reads each
+group once for several readers (the report's condition table and maps).
+Pooled metrics merge exactly across groups through their sufficient statistics (:func:`accuracy_sums`,
 :func:`pooled_accuracy`): per group G and (variant, quantity) the count
 n_G of finite errors and the sum of each pooled metric's term (Σe², Σe),
 per IMM variant the count and Σp of its kinematic-mode probability, and
@@ -25,16 +26,16 @@ n_trucks (the groups hold disjoint trucks, so it adds up).
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
 
 from analysis.rundir import (
-    SCENARIO_DIR, estimate_column, expand_faults, read_experiment, read_steps, read_trucks, step_columns, true_column,
-    truck_groups,
+    SCENARIO_DIR, StepChunks, estimate_column, expand_faults, read_experiment, read_trucks, true_column,
 )
 from analysis.metrics.errors import finite
 from analysis.metrics.registry import ERROR_UNITS, METRICS, POOLED_METRICS, UNIT_TAGS, percent_of_truth
@@ -217,11 +218,12 @@ class ScoredRun:
 
 def scored_variants(run_dir: str | Path, estimators: list[str] | None = None) -> dict[str, list[str]]:
     """The recorded {variant: [quantity, ...]} that :func:`read_scored` reads (``estimators`` checked as there)."""
-    return select_variants(estimate_columns(step_columns(Path(run_dir))), estimators, run_dir)
+    return select_variants(estimate_columns(StepChunks(run_dir).columns), estimators, run_dir)
 
 
 def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] | None = None,
-                trucks: list[str] | None = None) -> ScoredRun:
+                trucks: list[str] | None = None, chunks: StepChunks | None = None,
+                facts: pd.DataFrame | None = None) -> ScoredRun:
     """Read a run's scored samples with their errors (module docstring).
 
     Parameters
@@ -237,6 +239,10 @@ def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
         Only these trucks (default: all; :func:`iter_scored` reads a large
         run group by group).  ``truck_class`` is a categorical of every class
         of the run, so labels made from it agree between groups.
+    chunks : StepChunks, optional
+        The run's chunks, already opened (default: opened here).
+    facts : DataFrame, optional
+        :func:`truck_facts` of the run, if at hand.
 
     Raises
     ------
@@ -247,8 +253,9 @@ def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
     """
     run_dir = Path(run_dir)
     warmup_s = read_experiment(run_dir)["scoring"]["warmup_s"]
-    recorded = step_columns(run_dir)
-    variants = scored_variants(run_dir, estimators)
+    chunks = StepChunks(run_dir) if chunks is None else chunks
+    recorded = chunks.columns
+    variants = select_variants(estimate_columns(recorded), estimators, run_dir)
     wanted = ["t_s", "truck_id", true_column("mass_kg"), true_column("slope_rad"), *expand_faults(columns, recorded)]
     wanted += [estimate_column(v, QUANTITIES[q][0]) for v, qs in variants.items() for q in qs]
     modes = [estimate_column(v, MODE_PROBABILITY) for v in variants]
@@ -256,9 +263,9 @@ def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
     missing = [c for c in dict.fromkeys(wanted) if c not in recorded]
     if missing:
         raise ValueError(f"{run_dir}: step column(s) {', '.join(missing)} not recorded")
-    steps = read_steps(run_dir, list(dict.fromkeys(wanted)), trucks)
+    steps = chunks.read(list(dict.fromkeys(wanted)), trucks)
     steps = steps[scored_mask(steps, warmup_s)].reset_index(drop=True) if len(steps) else steps
-    facts = truck_facts(run_dir)
+    facts = truck_facts(run_dir) if facts is None else facts
     ids = steps["truck_id"].astype("category").array  # each fact looked up once per truck, then taken by code
     codes, names = np.asarray(ids.codes), ids.categories.astype(str)
     for name in TRUCK_FACTS:
@@ -269,12 +276,37 @@ def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
 
 def iter_scored(run_dir: str | Path, columns: list[str], estimators: list[str] | None = None,
                 max_rows: int | None = None) -> Iterator[ScoredRun]:
-    """:func:`read_scored` one truck group at a time (:func:`analysis.rundir.truck_groups` with ``max_rows``).
+    """:func:`read_scored` one truck group at a time (:meth:`analysis.rundir.StepChunks.groups` with ``max_rows``).
 
     The warm-up mask and the truck facts are per truck, so each piece holds
-    exactly its trucks' rows of :func:`read_scored`.  A run without recorded
-    steps yields one empty piece.
+    exactly its trucks' rows of :func:`read_scored`.  The chunks' footers and
+    the truck facts are read once.  A run without recorded steps yields one
+    empty piece.
     """
-    groups = truck_groups(Path(run_dir), max_rows) or [None]
-    for group in groups:
-        yield read_scored(run_dir, columns, estimators, group)
+    chunks = StepChunks(run_dir)
+    facts = truck_facts(Path(run_dir))
+    for group in chunks.groups(max_rows) or [None]:
+        yield read_scored(run_dir, columns, estimators, group, chunks, facts)
+
+
+class ScoredReader(Protocol):
+    """What :func:`scan_scored` feeds: the step columns it wants and what it does with each piece."""
+
+    columns: Sequence[str]
+
+    def add(self, piece: ScoredRun) -> None:
+        """Take the scored samples of one truck group."""
+
+
+def scan_scored(run_dir: str | Path, readers: list[ScoredReader], estimators: list[str] | None = None,
+                max_rows: int | None = None) -> None:
+    """One pass over a run for several readers: each truck group of :func:`iter_scored` is read once, with the
+    union of the readers' ``columns`` and the variants ``estimators``, and handed to every reader's ``add``.
+
+    A reader that wants fewer variants or columns ignores the others: per
+    truck the scored rows do not depend on the columns read.
+    """
+    columns = list(dict.fromkeys(column for reader in readers for column in reader.columns))
+    for piece in iter_scored(run_dir, columns, estimators, max_rows):
+        for reader in readers:
+            reader.add(piece)

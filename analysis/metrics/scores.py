@@ -31,7 +31,7 @@ from analysis.metrics.conditions import (
 )
 from analysis.rundir import chunk_paths
 from analysis.metrics.registry import METRICS, check_metric, metrics_of
-from analysis.metrics.samples import iter_scored, scored_variants
+from analysis.metrics.samples import ScoredRun, scan_scored, scored_variants
 from analysis.metrics.summary import N_RESAMPLES, fleet_means, format_interval, summarize_run
 from sumo_net.files import write_atomically
 
@@ -98,6 +98,44 @@ class RunScores:
     conditions: pd.DataFrame
 
 
+class ConditionPass:
+    """The per-group part of :func:`score_run`: per-truck condition scores and pooled sums of each truck group.
+
+    A :class:`analysis.metrics.samples.ScoredReader` (:func:`analysis.metrics.samples.scan_scored`).
+
+    Parameters
+    ----------
+    variants : dict
+        {variant: [quantity, ...]} to score (:func:`analysis.metrics.samples.scored_variants`).
+    conditions : DrivingConditions, optional
+        The condition bins (default: :class:`analysis.metrics.conditions.DrivingConditions`).
+    """
+
+    columns = LABEL_COLUMNS
+
+    def __init__(self, variants: dict[str, list[str]], conditions: DrivingConditions | None = None) -> None:
+        self.variants = variants
+        self.conditions = conditions
+        self.truck_parts_: list[pd.DataFrame] = []
+        self.sums_: list = []
+
+    def add(self, piece: ScoredRun) -> None:
+        """Score one truck group's samples."""
+        self.truck_parts_.append(condition_truck_parts(piece.steps, self.variants, self.conditions))
+        self.sums_.append(condition_sums(piece.steps, self.variants, self.conditions))
+
+    def scores(self, run_dir: Path, summary: pd.DataFrame, n_resamples: int = N_RESAMPLES, seed: int = 0,
+               min_samples: int = 10) -> RunScores:
+        """The :class:`RunScores` of the groups added, with the run's ``summary`` (parameters of :func:`score_run`)."""
+        summary = summary[summary["estimator"].isin(self.variants)].reset_index(drop=True)
+        per_truck = merge_condition_truck_scores(self.truck_parts_)
+        per_truck.insert(0, "run_id", summary["run_id"].iloc[0] if len(summary) else "")
+        fleet = fleet_scores(summary, per_truck, n_resamples, seed, min_samples)
+        table = with_fleet_intervals(pooled_condition_accuracy(self.sums_, self.variants, self.conditions),
+                                     fleet[fleet["condition"] != ALL])
+        return RunScores(run_dir, self.variants, summary, per_truck, fleet, table)
+
+
 def score_run(
     run_dir: str | Path, estimators: list[str] | None = None, conditions: DrivingConditions | None = None,
     n_resamples: int = N_RESAMPLES, seed: int = 0, min_samples: int = 10, summary: pd.DataFrame | None = None,
@@ -106,7 +144,7 @@ def score_run(
     """Score a run directory (module docstring).
 
     The scored samples are read one truck group at a time
-    (:func:`analysis.metrics.samples.iter_scored`): the per-truck tables are the
+    (:func:`analysis.metrics.samples.scan_scored` of a :class:`ConditionPass`): the per-truck tables are the
     groups' tables put together, the pooled condition table merges the
     groups' sums (:func:`analysis.metrics.conditions.pooled_condition_accuracy`).
 
@@ -135,18 +173,10 @@ def score_run(
     run_dir = Path(run_dir)
     if not chunk_paths(run_dir):
         raise FileNotFoundError(f"{run_dir}: no recorded steps (manifest.json lists no chunk of steps/)")
-    variants = scored_variants(run_dir, estimators)
-    truck_parts, sums = [], []
-    for piece in iter_scored(run_dir, LABEL_COLUMNS, estimators, max_rows):
-        truck_parts.append(condition_truck_parts(piece.steps, variants, conditions))
-        sums.append(condition_sums(piece.steps, variants, conditions))
+    pending = ConditionPass(scored_variants(run_dir, estimators), conditions)
+    scan_scored(run_dir, [pending], estimators, max_rows)
     summary = summarize_run(run_dir, max_rows) if summary is None else summary
-    summary = summary[summary["estimator"].isin(variants)].reset_index(drop=True)
-    per_truck = merge_condition_truck_scores(truck_parts)
-    per_truck.insert(0, "run_id", summary["run_id"].iloc[0] if len(summary) else "")
-    fleet = fleet_scores(summary, per_truck, n_resamples, seed, min_samples)
-    table = with_fleet_intervals(pooled_condition_accuracy(sums, variants, conditions), fleet[fleet["condition"] != ALL])
-    return RunScores(run_dir, variants, summary, per_truck, fleet, table)
+    return pending.scores(run_dir, summary, n_resamples, seed, min_samples)
 
 
 def write_scores(
@@ -174,7 +204,8 @@ def write_scores(
 
 
 def metric_table(fleet: pd.DataFrame, metric: str, source: str | Path = "fleet scores") -> pd.DataFrame:
-    """One metric of the fleet scores as text cells ``mean [ci_low, ci_high]``: rows (condition, label), columns variants.
+    """One metric of the fleet scores as text cells ``mean [ci_low, ci_high]``: rows (condition, label), columns
+    variants.
 
     Columns are named ``<estimator>.<quantity> [<unit>]`` (the metric's unit,
     :meth:`analysis.metrics.registry.Metric.unit_for`); rows where no variant has a value are left out.

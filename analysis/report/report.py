@@ -18,6 +18,11 @@ This module only assembles; every number comes from the module that owns it:
   figures of the shown slope variants, in ``maps/``; the report shows the
   network figure with all of them, not its per-variant copies).
 
+The conditions and the maps come from one pass over the steps
+(:func:`analysis.metrics.samples.scan_scored` of a
+:class:`analysis.metrics.scores.ConditionPass` and a :class:`analysis.maps.maps.MapPass`);
+the time series read only the row groups of their two trucks.
+
 Figures are linked by paths relative to the report, so the directory can be
 copied.  A run without scored samples (every truck shorter than the warm-up)
 gets a report with its facts that says so.
@@ -26,6 +31,7 @@ gets a report with its facts that says so.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
@@ -39,6 +45,10 @@ from analysis.metrics.registry import metrics_of
 from analysis.metrics.summary import FLEET_TABLE_MEANS, fleet_table, format_interval
 from sumo_net.files import write_text_atomic
 from sumo_net.fleet import trip_vehicle_id
+
+if TYPE_CHECKING:
+    from analysis.maps.maps import MapPass
+    from analysis.metrics.scores import RunScores
 
 #: Variants of each quantity shown in the time series, condition table and maps: the best by mean RMSE.
 SHOWN_VARIANTS = 3
@@ -184,9 +194,10 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
     add_comparison(doc, comparison, level=3)
     shown = {q: list(values.columns[:SHOWN_VARIANTS]) for (q, _m), values in comparison.values.items()}
     written += _add_timeseries(doc, run_dir, comparison, shown, out)
-    _add_conditions(doc, run_dir, summary, shown, seed)
-    if maps and "slope" in shown:
-        written += _add_maps(doc, run_dir, shown["slope"], out)
+    scores, mapped = _scan_shown(run_dir, summary, shown, seed, maps)
+    _add_conditions(doc, scores, shown)
+    if mapped is not None:
+        written += _add_maps(doc, mapped.write(out / "maps", per_estimator=False).pngs, shown["slope"], out)
     return [*_write(doc, out), *written]
 
 
@@ -198,7 +209,8 @@ def _add_fleet_table(doc: Document, run_dir: Path, summary: pd.DataFrame, seed: 
     doc.paragraph("Per estimator: `mass_rmse_kg` pooled over all scored samples; the other columns are means over "
                   "trucks with a 95 % bootstrap CI over trucks (`t_conv_5pct_s`: time until the mass error "
                   f"settled within ±5 %, over the trucks where it did); `converged_{tolerance:.0%}` = share of trucks "
-                  f"whose mass error stayed within {100 * tolerance:g} % over their last {scoring['converged_window_s']:g} s; "
+                  f"whose mass error stayed within {100 * tolerance:g} % over their last "
+                  f"{scoring['converged_window_s']:g} s; "
                   "`gated_share` = share of the recorded steps on which the variant rejected a present "
                   "measurement (supervision or χ² gate).")
     cells = fleet_cells(fleet_table(summary, seed=seed), tolerance)
@@ -226,13 +238,24 @@ def _add_timeseries(doc: Document, run_dir: Path, comparison: VariantComparison,
     return figures
 
 
-def _add_conditions(doc: Document, run_dir: Path, summary: pd.DataFrame, shown: dict[str, list[str]],
-                    seed: int) -> None:
-    """The driving-conditions section (:func:`condition_cells` of the shown variants)."""
-    from analysis.metrics.scores import score_run
+def _scan_shown(run_dir: Path, summary: pd.DataFrame, shown: dict[str, list[str]], seed: int,
+                maps: bool) -> tuple[RunScores, MapPass | None]:
+    """The condition scores of the shown variants and, with ``maps``, the map pass of the shown slope variants
+    (:func:`analysis.maps.maps.write_maps`'s), from one pass over the steps
+    (:func:`analysis.metrics.samples.scan_scored`)."""
+    from analysis.maps.maps import MapPass
+    from analysis.metrics.samples import scan_scored, scored_variants
+    from analysis.metrics.scores import ConditionPass
 
-    scores = score_run(run_dir, list(dict.fromkeys(v for names in shown.values() for v in names)), seed=seed,
-                       summary=summary)
+    names = list(dict.fromkeys(v for variants in shown.values() for v in variants))
+    conditions = ConditionPass(scored_variants(run_dir, names))
+    mapped = MapPass(run_dir, estimators=shown["slope"]) if maps and "slope" in shown else None
+    scan_scored(run_dir, [conditions] if mapped is None else [conditions, mapped], names)
+    return conditions.scores(run_dir, summary, seed=seed), mapped
+
+
+def _add_conditions(doc: Document, scores: RunScores, shown: dict[str, list[str]]) -> None:
+    """The driving-conditions section (:func:`condition_cells` of the shown variants)."""
     doc.heading("Driving conditions")
     doc.paragraph("Per condition: each truck's RMSE over its scored samples in it (trucks with at least 10), the mean "
                   "over trucks with a 95 % bootstrap CI over trucks; p(kinematic) = the IMM's mean kinematic-mode "
@@ -240,11 +263,8 @@ def _add_conditions(doc: Document, run_dir: Path, summary: pd.DataFrame, shown: 
     doc.table(condition_cells(scores.conditions, shown))
 
 
-def _add_maps(doc: Document, run_dir: Path, slope_variants: list[str], out: Path) -> list[Path]:
-    """The maps section (:func:`analysis.maps.maps.write_maps` of the shown slope variants); its PNGs."""
-    from analysis.maps.maps import write_maps
-
-    pngs = write_maps(run_dir, out / "maps", estimators=slope_variants)
+def _add_maps(doc: Document, pngs: list[Path], slope_variants: list[str], out: Path) -> list[Path]:
+    """The maps section (the PNGs of :func:`analysis.maps.maps.write_maps` of the shown slope variants); the PNGs."""
     doc.heading("Maps")
     doc.paragraph(f"Slope accuracy along the roads for {', '.join(slope_variants)} (`massgrade map`; tables and "
                   "edgeData in `maps/`).")

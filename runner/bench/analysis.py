@@ -1,0 +1,89 @@
+"""``python -m runner.bench.analysis`` (a line of ``make bench-quick``): analysis time against loop time.
+
+One process: the built-in default experiment with ``trucks`` trucks on the
+memory bench's network (:func:`runner.bench.memory.memory_experiment`) for
+``sim_s`` simulated seconds is run without its report
+(:func:`runner.execute.run.run_experiment`); then the finished run is
+analysed again, each part timed on its own with ``time.perf_counter``:
+
+* ``scores`` — :func:`analysis.metrics.summary.summarize_run`, the per-truck summary;
+* ``report`` — :func:`analysis.report.report.write_report`, which computes the
+  driving conditions and the maps of its shown variants in one shared pass over
+  the steps and renders every table and figure.
+
+The output ends with one line::
+
+    analysis trucks=200 sim_s=1800 loop_s=… analysis_s=… ratio=… scores_s=… report_s=…
+
+with ``loop_s`` the loop's wall time (``run.json``), ``analysis_s`` = scores + report
+and ``ratio`` = analysis_s / loop_s.  The target is ratio ≤ 0.25.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import tempfile
+import time
+from pathlib import Path
+
+from analysis.metrics.summary import summarize_run
+from analysis.report.report import write_report
+from analysis.rundir import read_run_record
+from runner.bench.memory import memory_experiment
+from runner.execute.run import run_experiment
+
+#: The issue's target for analysis_s / loop_s.
+TARGET_RATIO = 0.25
+
+
+def bench_analysis(workdir: Path, n_trucks: int = 200, sim_s: float = 1800.0) -> dict:
+    """Run the experiment into ``workdir/run`` without its report, then time its analysis (module docstring).
+
+    Returns
+    -------
+    dict
+        ``trucks``, ``sim_s``, ``truck_steps``, ``loop_s``, ``scores_s``, ``report_s``, ``analysis_s``, ``ratio``.
+    """
+    experiment = memory_experiment(n_trucks, sim_s)
+    experiment = dataclasses.replace(experiment, run=dataclasses.replace(experiment.run, report=False))
+    run_dir = workdir / "run"
+    run_experiment(experiment, run_dir, progress=False)
+    record = read_run_record(run_dir)
+    start = time.perf_counter()
+    summarize_run(run_dir)
+    scored = time.perf_counter()
+    write_report(run_dir)
+    reported = time.perf_counter()
+    analysis_s = reported - start
+    return {"trucks": n_trucks, "sim_s": sim_s, "truck_steps": record["truck_steps"], "loop_s": record["wall_s"],
+            "scores_s": scored - start, "report_s": reported - scored, "analysis_s": analysis_s,
+            "ratio": analysis_s / record["wall_s"]}
+
+
+def analysis_line(result: dict) -> str:
+    """The bench's result line (module docstring)."""
+    return (f"analysis trucks={result['trucks']} sim_s={result['sim_s']:g} loop_s={result['loop_s']:.1f} "
+            f"analysis_s={result['analysis_s']:.1f} ratio={result['ratio']:.3f} scores_s={result['scores_s']:.1f} "
+            f"report_s={result['report_s']:.1f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the analysis line; exit 0 when the ratio meets :data:`TARGET_RATIO`, else 1."""
+    parser = argparse.ArgumentParser(prog="python -m runner.bench.analysis", description=__doc__.splitlines()[0])
+    parser.add_argument("--trucks", type=int, default=200)
+    parser.add_argument("--sim-s", type=float, default=1800.0, help="simulated time")
+    parser.add_argument("--keep", type=Path, help="write the run here and keep it (default: a temporary folder)")
+    args = parser.parse_args(argv)
+    if args.keep is not None:
+        args.keep.mkdir(parents=True, exist_ok=True)
+        result = bench_analysis(args.keep, args.trucks, args.sim_s)
+    else:
+        with tempfile.TemporaryDirectory(prefix="massgrade-analysis-") as tmp:
+            result = bench_analysis(Path(tmp), args.trucks, args.sim_s)
+    print(analysis_line(result), flush=True)
+    return 0 if result["ratio"] <= TARGET_RATIO else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
