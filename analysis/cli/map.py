@@ -6,10 +6,11 @@ import argparse
 
 
 def _cmd_map(args: argparse.Namespace) -> int:
-    from analysis.maps.maps import format_edge_table, run_map
+    from analysis.maps.maps import format_edge_table
+    from analysis.maps.pooled import pooled_map
 
     segment = {"segment_m": args.segment_m} if args.segment_m is not None else {}
-    result = run_map(args.run_dir, args.route, args.estimators, args.out, args.quantity, args.bin_m, args.metric,
+    result = pooled_map(args.run_dir, args.route, args.estimators, args.out, args.quantity, args.bin_m, args.metric,
                      **segment)
     print(format_edge_table(result.edges, args.quantity))
     for path in result.files:
@@ -23,7 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     maps = sub.add_parser("map", help="accuracy per edge and segment (CSV, SUMO edgeData), network and "
                                       "elevation maps (PNG)")
-    maps.add_argument("run_dir")
+    maps.add_argument("run_dir", nargs="+", metavar="RUN_DIR",
+                      help="a run directory, or several run or batch directories of one network: the map pooled "
+                           "over their runs (then --out, unless one batch directory)")
     maps.add_argument("--estimator", "--estimators", dest="estimators", nargs="+", metavar="NAME",
                       help="estimator variants (default: all of the run); each one named also gets its own network PNG")
     maps.add_argument("--metric", default="rmse",

@@ -127,7 +127,7 @@ def _metric_series(table: pd.DataFrame, variant: str, quantity: str, metric: str
 
 
 def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, names: list[str], by_name: bool,
-                  quantity: str, metric: str, run_id: str, out: Path) -> list[Path]:
+                  quantity: str, metric: str, source: str, out: Path) -> list[Path]:
     """The network PNGs of :func:`run_map`: small multiples, their detail, one per estimator named."""
     kind, words = colour_kind(metric), METRICS[metric].label
     unit = SAMPLE_UNITS[quantity]
@@ -136,7 +136,7 @@ def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, 
     ends = {route: (rows["edge_id"].iloc[0], rows["edge_id"].iloc[-1])
             for route, rows in edges.groupby("route", sort=False)}
     stem = f"network_{quantity}_{metric}"
-    title = f"run {run_id}: {label} per network edge, over every truck that drove it"
+    title = f"{source}: {label} per network edge, over every truck that drove it"
     if kind == "count":  # the same for every estimator: one panel
         panels = {f"{quantity} estimators ({len(names)})": _metric_series(table, names[0], quantity, metric)}
     else:
@@ -154,7 +154,7 @@ def _network_pngs(scenario: Scenario, edges: pd.DataFrame, table: pd.DataFrame, 
     return written
 
 
-def _check_inputs(run_dir: Path, metric: str, segment_m: float, bin_m: float | None) -> None:
+def check_map_inputs(run_dir: Path, metric: str, segment_m: float, bin_m: float | None) -> None:
     """Raise ValueError for a metric the map does not offer, a segment length or station bin (if given) that is
     not > 0 (naming the option), or a run without recorded steps."""
     check_metric(metric, "map")
@@ -210,7 +210,9 @@ class MapPass:
     """The per-group part of :func:`run_map`: the segment tables and the route profiles, truck group by truck group.
 
     A :class:`analysis.metrics.samples.ScoredReader` (:func:`analysis.metrics.samples.scan_scored`); the
-    parameters are :func:`run_map`'s, :meth:`write` writes the maps.
+    parameters are :func:`run_map`'s, :meth:`write` writes the maps.  ``run_id`` (the edgeData id) and
+    ``source`` (what the network titles name, ``run <run_id>``) may be set before :meth:`write`; the scenario,
+    the steps' edges and stations are ``run_dir``'s.
     """
 
     columns = ("edge", "lane_pos_m")
@@ -231,6 +233,8 @@ class MapPass:
         self.profiles_ = RouteProfiles([v for v, qs in variants.items() if "slope" in qs], self.plotted, quantity,
                                        segment_m, widths)
         self.n_scored_ = 0
+        self.run_id = read_experiment(self.run_dir).get("run_id", self.run_dir.name)
+        self.source = f"run {self.run_id}"
 
     def add(self, piece: ScoredRun) -> None:
         """Add one truck group's scored samples on the chosen routes."""
@@ -251,12 +255,11 @@ class MapPass:
         out.mkdir(parents=True, exist_ok=True)
         written = [write_csv_atomic(table, out / name) for name, table in tables.items()]
         manifest = read_manifest(self.run_dir)
-        run_id = read_experiment(self.run_dir).get("run_id", self.run_dir.name)
         written.append(write_edgedata(tables["edges.csv"], out / "edgedata.xml", 0.0, float(manifest["last_t_s"]),
-                                      run_id, float(manifest["step_s"]) * int(manifest["record_every"])))
+                                      self.run_id, float(manifest["step_s"]) * int(manifest["record_every"])))
         by_name = self.estimators is not None if per_estimator is None else per_estimator
         written += _network_pngs(self.scenario, self.edges, tables["edges.csv"], self.plotted, by_name,
-                                 self.quantity, metric, run_id, out)
+                                 self.quantity, metric, self.source, out)
         for route in self.routes:
             written += self.profiles_.plot(route, self.truth[self.truth["route"] == route],
                                            self.edges.loc[self.edges["route"] == route, "s_start_m"].to_numpy(), out)
@@ -307,7 +310,7 @@ def run_map(
         ``bin_m`` that is not > 0, or a run without recorded or scored samples.
     """
     run_dir = Path(run_dir)
-    _check_inputs(run_dir, metric, segment_m, bin_m)
+    check_map_inputs(run_dir, metric, segment_m, bin_m)
     pending = MapPass(run_dir, routes, estimators, quantity, bin_m, segment_m)
     scan_scored(run_dir, [pending], estimators)
     return pending.write(out_dir, metric, per_estimator)

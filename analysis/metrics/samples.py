@@ -284,6 +284,7 @@ def iter_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
     empty piece.
     """
     chunks = StepChunks(run_dir)
+    read_experiment(run_dir)  # a missing experiment.json is named before the scenario is looked for
     facts = truck_facts(Path(run_dir))
     for group in chunks.groups(max_rows) or [None]:
         yield read_scored(run_dir, columns, estimators, group, chunks, facts)

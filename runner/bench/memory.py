@@ -21,9 +21,11 @@ default ``rolling`` loop road, :data:`runner.bench.loop.TRUCKS_PER_LOOP` trucks
 per copy), departing ``depart_spacing_s`` apart, so that all of them are on
 the road within the first minutes.  The output ends with one line::
 
-    peak_rss_mb=… limit_mb=2000 truck_steps=… wall_s=… recording_mb=… scoring_mb=… report_mb=… PASS
+    peak_rss_mb=… limit_mb=2000 truck_steps=… wall_s=… loop_s=… scoring_s=… report_s=… recording_mb=… scoring_mb=…
+    report_mb=… PASS
 
-(MB = 10⁶ bytes).  Exit 0 on PASS, 1 on FAIL.
+(one line; MB = 10⁶ bytes; ``loop_s`` from ``run.json``, ``scoring_s`` and ``report_s`` from the
+phases' samples).  Exit 0 on PASS, 1 on FAIL.
 """
 
 from __future__ import annotations
@@ -79,8 +81,9 @@ def _child(run_dir: Path, n_trucks: int, duration_s: float) -> int:
 PHASES = ("recording", "scoring", "report")
 
 
-def _sample_rss(process: subprocess.Popen, run_dir: Path, peaks: dict, interval_s: float = 0.5) -> None:
-    """Keep the largest VmRSS of ``process`` per phase of :data:`PHASES` in ``peaks``, bytes."""
+def _sample_rss(process: subprocess.Popen, run_dir: Path, peaks: dict, starts: dict, interval_s: float = 0.5) -> None:
+    """Keep the largest VmRSS of ``process`` per phase of :data:`PHASES` in ``peaks``, bytes, and the
+    ``time.perf_counter`` of the first sample of each phase in ``starts``."""
     status = Path(f"/proc/{process.pid}/status")
     manifest = run_dir / MANIFEST_FILE
     while process.poll() is None:
@@ -92,6 +95,7 @@ def _sample_rss(process: subprocess.Popen, run_dir: Path, peaks: dict, interval_
             continue
         phase = "recording" if recording else "report" if (run_dir / SUMMARY_FILE).is_file() else "scoring"
         peaks[phase] = max(peaks[phase], rss)
+        starts.setdefault(phase, time.perf_counter())
         time.sleep(interval_s)
 
 
@@ -103,23 +107,28 @@ def measure(n_trucks: int, duration_s: float, workdir: Path) -> dict:
     dict
         ``peak_rss_bytes`` (kernel, whole child), ``recording_bytes``,
         ``scoring_bytes`` and ``report_bytes`` (sampled peaks per phase), ``truck_steps``,
-        ``wall_s``, ``returncode``.
+        ``wall_s``, ``loop_s`` (the loop's wall time, ``run.json``), ``scoring_s`` and ``report_s``
+        (from the first sample of the phase to the first of the next one, or to the exit; ±0.5 s),
+        ``returncode``.
     """
     run_dir = workdir / "run"
     command = [sys.executable, "-m", "runner.bench.memory", "--child", str(run_dir),
                "--trucks", str(n_trucks), "--duration-s", str(duration_s)]
-    peaks = dict.fromkeys(PHASES, 0)
+    peaks, starts = dict.fromkeys(PHASES, 0), {}
     t0 = time.perf_counter()
     process = subprocess.Popen(command)
-    sampler = threading.Thread(target=_sample_rss, args=(process, run_dir, peaks), daemon=True)
+    sampler = threading.Thread(target=_sample_rss, args=(process, run_dir, peaks, starts), daemon=True)
     sampler.start()
     returncode = process.wait()
-    wall_s = time.perf_counter() - t0
+    end = time.perf_counter()
     sampler.join()
     peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    truck_steps = read_run_record(run_dir)["truck_steps"] if (run_dir / RUN_FILE).is_file() else 0
+    record = read_run_record(run_dir) if (run_dir / RUN_FILE).is_file() else {"truck_steps": 0, "wall_s": 0.0}
+    report_start = starts.get("report", end)
     return {"peak_rss_bytes": peak_kib * 1024, **{f"{phase}_bytes": peaks[phase] for phase in PHASES},
-            "truck_steps": truck_steps, "wall_s": wall_s, "returncode": returncode}
+            "truck_steps": record["truck_steps"], "wall_s": end - t0, "loop_s": record["wall_s"],
+            "scoring_s": report_start - starts.get("scoring", report_start), "report_s": end - report_start,
+            "returncode": returncode}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
             result = measure(args.trucks, args.duration_s, Path(tmp))
     ok = result["returncode"] == 0 and result["peak_rss_bytes"] <= LIMIT_BYTES
     print(f"peak_rss_mb={result['peak_rss_bytes'] / 1e6:.0f} limit_mb={LIMIT_BYTES / 1e6:.0f} "
-          f"truck_steps={result['truck_steps']} wall_s={result['wall_s']:.0f} "
+          f"truck_steps={result['truck_steps']} wall_s={result['wall_s']:.0f} loop_s={result['loop_s']:.0f} "
+          f"scoring_s={result['scoring_s']:.0f} report_s={result['report_s']:.0f} "
           + "".join(f"{phase}_mb={result[f'{phase}_bytes'] / 1e6:.0f} " for phase in PHASES) +
           f"{'PASS' if ok else 'FAIL'}")
     return 0 if ok else 1

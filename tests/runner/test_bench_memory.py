@@ -22,3 +22,5 @@ def test_measure_reports_the_childs_run_and_a_peak_above_every_sample(tmp_path):
     sampled = max(result["recording_bytes"], result["scoring_bytes"], result["report_bytes"])
     assert 50e6 < sampled <= result["peak_rss_bytes"] < 2e9  # kernel peak (KiB → bytes) ≥ any VmRSS sample
     assert (tmp_path / "run" / "report.md").is_file()  # the measured run ends with its report
+    assert 0 < result["loop_s"] < result["wall_s"] and result["scoring_s"] >= 0 and result["report_s"] > 0
+    assert result["loop_s"] + result["scoring_s"] + result["report_s"] <= result["wall_s"]
