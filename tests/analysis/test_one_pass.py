@@ -93,8 +93,11 @@ def test_the_reports_shared_pass_equals_separate_passes_and_one_plain_read(tiny_
     shared_map = mapped.write(tmp_path / "shared", per_estimator=False)
 
     separate = score_run(tiny_run, VARIANTS, seed=1, summary=summary, max_rows=700)
-    separate_map = run_map(tiny_run, estimators=["imm_ckf", "ckf_kinematic"], out_dir=tmp_path / "separate",
-                           per_estimator=False)
+    alone = MapPass(tiny_run, estimators=["imm_ckf", "ckf_kinematic"])
+    scan_scored(tiny_run, [alone], ["imm_ckf", "ckf_kinematic"], max_rows=700)  # its own pass, the same groups
+    separate_map = alone.write(tmp_path / "separate", per_estimator=False)
+    whole_map = run_map(tiny_run, estimators=["imm_ckf", "ckf_kinematic"], out_dir=tmp_path / "whole",
+                        per_estimator=False)  # the tiny run is one truck group
     plain = ConditionPass(scored_variants(tiny_run, VARIANTS))
     plain_map = MapPass(tiny_run, estimators=["imm_ckf", "ckf_kinematic"])
     whole = read_scored(tiny_run, [*ConditionPass.columns, *MapPass.columns], VARIANTS)  # every row at once
@@ -110,6 +113,8 @@ def test_the_reports_shared_pass_equals_separate_passes_and_one_plain_read(tiny_
                                       rtol=1e-12, atol=0)
     for part in ("edges", "route_edges", "segments"):
         pd.testing.assert_frame_equal(getattr(shared_map, part), getattr(separate_map, part), check_exact=True)
+        pd.testing.assert_frame_equal(getattr(whole_map, part), getattr(plain_tables, part), check_exact=True)
+        # merged from the groups' sums: equal up to the order of summation
         pd.testing.assert_frame_equal(getattr(shared_map, part), getattr(plain_tables, part), check_exact=False,
                                       rtol=1e-12, atol=0)
     assert (shared_map.edges["n_samples"] > 0).any() and len(shared.truck_conditions) > 0
