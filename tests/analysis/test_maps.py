@@ -273,7 +273,7 @@ def test_cli_map_prints_the_edge_table_and_exits_2_on_bad_input(tiny_run, tmp_pa
 
 
 def test_a_run_read_one_truck_at_a_time_maps_to_the_same_tables(tiny_run, tiny_map, tmp_path, monkeypatch):
-    monkeypatch.setattr("analysis.rundir.runs.MAX_ROWS_PER_GROUP", 1)  # every truck a group of its own
+    monkeypatch.setattr("analysis.rundir.steps.MAX_ROWS_PER_GROUP", 1)  # every truck a group of its own
     grouped = run_map(tiny_run, estimators=ESTIMATORS, out_dir=tmp_path)
     assert len(read_scored(tiny_run, []).steps["truck_id"].unique()) >= 3
     for name in ("edges", "route_edges", "segments"):

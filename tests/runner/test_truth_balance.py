@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from analysis.rundir.runs import read_steps, read_trucks
+from analysis.rundir import read_steps, read_trucks
 from estimators.features import FrameFeatures
 from estimators.frame import FLAGS, SIGNALS, Frame, VehicleParams
 from estimators.vehicle_dynamics import GRAVITY, rotating_mass, specific_force
