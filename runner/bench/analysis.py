@@ -13,10 +13,13 @@ analysed again, each part timed on its own with ``time.perf_counter``:
 
 The output ends with one line::
 
-    analysis trucks=200 sim_s=1800 loop_s=… analysis_s=… ratio=… scores_s=… report_s=…
+    analysis trucks=200 sim_s=1800 loop_s=… analysis_s=… ratio=… scores_s=… report_s=… cpu_ratio=…
 
 with ``loop_s`` the loop's wall time (``run.json``), ``analysis_s`` = scores + report
-and ``ratio`` = analysis_s / loop_s.  The target is ratio ≤ 0.25.
+and ``ratio`` = analysis_s / loop_s.  The target is ratio ≤ 0.25.  On a machine shared with
+other jobs wall times say more about the others than about this process, so ``cpu_ratio``
+divides the same in CPU time (``time.process_time``; netconvert and other children not
+counted): the analysis's, over the run's less the summary it computes (the loop, mostly).
 """
 
 from __future__ import annotations
@@ -43,29 +46,34 @@ def bench_analysis(workdir: Path, n_trucks: int = 200, sim_s: float = 1800.0) ->
     Returns
     -------
     dict
-        ``trucks``, ``sim_s``, ``truck_steps``, ``loop_s``, ``scores_s``, ``report_s``, ``analysis_s``, ``ratio``.
+        ``trucks``, ``sim_s``, ``truck_steps``, ``loop_s``, ``scores_s``, ``report_s``, ``analysis_s``, ``ratio``,
+        ``loop_cpu_s``, ``analysis_cpu_s``, ``cpu_ratio``.
     """
     experiment = memory_experiment(n_trucks, sim_s)
     experiment = dataclasses.replace(experiment, run=dataclasses.replace(experiment.run, report=False))
     run_dir = workdir / "run"
+    cpu_start = time.process_time()
     run_experiment(experiment, run_dir, progress=False)
+    cpu_run = time.process_time() - cpu_start
     record = read_run_record(run_dir)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     summarize_run(run_dir)
-    scored = time.perf_counter()
+    scored, cpu_scored = time.perf_counter(), time.process_time()
     write_report(run_dir)
-    reported = time.perf_counter()
+    reported, cpu_reported = time.perf_counter(), time.process_time()
     analysis_s = reported - start
+    loop_cpu_s = cpu_run - (cpu_scored - cpu_start)
     return {"trucks": n_trucks, "sim_s": sim_s, "truck_steps": record["truck_steps"], "loop_s": record["wall_s"],
             "scores_s": scored - start, "report_s": reported - scored, "analysis_s": analysis_s,
-            "ratio": analysis_s / record["wall_s"]}
+            "ratio": analysis_s / record["wall_s"], "loop_cpu_s": loop_cpu_s,
+            "analysis_cpu_s": cpu_reported - cpu_start, "cpu_ratio": (cpu_reported - cpu_start) / loop_cpu_s}
 
 
 def analysis_line(result: dict) -> str:
     """The bench's result line (module docstring)."""
     return (f"analysis trucks={result['trucks']} sim_s={result['sim_s']:g} loop_s={result['loop_s']:.1f} "
             f"analysis_s={result['analysis_s']:.1f} ratio={result['ratio']:.3f} scores_s={result['scores_s']:.1f} "
-            f"report_s={result['report_s']:.1f}")
+            f"report_s={result['report_s']:.1f} cpu_ratio={result['cpu_ratio']:.3f}")
 
 
 def main(argv: list[str] | None = None) -> int:
