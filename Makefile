@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 RUN_DIR ?= runs/default
 
-.PHONY: run test bench bench-quick clean
+.PHONY: run test test-fast bench bench-quick clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,10 +19,15 @@ run: $(VENV)/.installed
 test: $(VENV)/.installed
 	$(PY) -m pytest -q
 
-# bench-quick: analysis time against loop time of a 200-truck, 30-minute run (its last line:
-# analysis trucks=200 sim_s=1800 loop_s=… analysis_s=… ratio=…).
+# test-fast: the tests that start no SUMO, netconvert or other process and take seconds (markers in pyproject.toml).
+test-fast: $(VENV)/.installed
+	$(PY) -m pytest -q -m "not sumo and not slow"
+
+# bench-quick: the estimators on every path (estimate, replay, live loop at N = 48 and 1000, imm_ckf
+# against its filterpy twin), one line each, in a few minutes; the kernels' compile or cache load first.
+# Its last line: analysis time against loop time of a 200-truck, 30-minute run (python -m runner.bench.analysis).
 bench-quick: $(VENV)/.installed
-	$(PY) -m runner.bench.analysis
+	$(PY) -m runner.bench.quick
 
 # bench: loop and estimator speed (ratios against baselines in the same run), batch speed-up on
 # 1 vs 2 workers, and the peak memory of a 1 h, 500-truck run (several minutes in all).

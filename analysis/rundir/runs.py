@@ -40,16 +40,26 @@ def write_trucks(run_dir: str | Path, table: pa.Table) -> Path:
     return write_parquet(Path(run_dir) / TRUCKS_FILE, table)
 
 
+def _categorical(table: pa.Table) -> list[str]:
+    """The dictionary- and string-typed columns (truck, edge): the only ones parquet's dictionary encoding helps.
+
+    Trying it on the numeric columns (which then fall back to plain encoding) takes most of a write's time.
+    """
+    return [f.name for f in table.schema
+            if pa.types.is_dictionary(f.type) or pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
+
+
 def write_chunk(run_dir: str | Path, index: int, table: pa.Table) -> str:
     """Write the ``index``-th step chunk (``steps/part-NNNNN.parquet``, atomically), sorted by truck in row groups
     of whole trucks (:func:`analysis.rundir.steps.by_truck`); its name.
 
-    A chunk is part of the run once the manifest lists it
+    Only the categorical columns are dictionary-encoded (:func:`_categorical`); the numeric ones are
+    written plain.  A chunk is part of the run once the manifest lists it
     (:func:`analysis.rundir.records.write_manifest`).
     """
     name = chunk_name(index)
     table, row_groups = by_truck(table)
-    write_parquet(Path(run_dir) / STEPS_DIR / name, table, row_groups)
+    write_parquet(Path(run_dir) / STEPS_DIR / name, table, row_groups, use_dictionary=_categorical(table))
     return name
 
 
