@@ -39,8 +39,7 @@ from analysis.metrics.bootstrap import bootstrap_ci
 from analysis.metrics.registry import ERROR_UNITS, METRICS, group_metrics, metrics_of, pooled_rmse
 from analysis.report.document import format_number
 from analysis.rundir import (
-    estimate_column, parse_column, read_experiment, read_run_record, read_steps, read_trucks, step_columns,
-    true_column, truck_groups,
+    StepChunks, estimate_column, parse_column, read_experiment, read_run_record, read_trucks, true_column,
 )
 
 #: Estimate column suffix, truth column and unit conversion per quantity.
@@ -119,15 +118,17 @@ def _truck_rows(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict
 def summarize_run(run_dir: Path, max_rows: int | None = None) -> pd.DataFrame:
     """The summary table of a run directory (see module docstring for the columns).
 
-    The steps are read one truck group at a time (:func:`analysis.rundir.truck_groups`
-    with ``max_rows``, default :data:`analysis.rundir.MAX_ROWS_PER_GROUP`); every
+    The steps are read one truck group at a time (:meth:`analysis.rundir.StepChunks.groups`
+    with ``max_rows``, default :data:`analysis.rundir.MAX_ROWS_PER_GROUP`), each group only the row groups
+    that hold its trucks; every
     metric is per truck, so the table is the same for any grouping.
     """
     run_dir = Path(run_dir)
     meta = read_experiment(run_dir)
     trucks = read_trucks(run_dir).set_index("vehicle_id")  # the trips, by the id read_steps gives their rows
     trouble = read_run_record(run_dir).get("trouble_by_truck", {})
-    recorded = step_columns(run_dir)
+    chunks = StepChunks(run_dir)
+    recorded = chunks.columns
     variants = estimate_columns(recorded)
     kinds = {v["name"]: v["kind"] for v in meta["estimators"]}
     needed = ["t_s", "truck_id", true_column("mass_kg"), true_column("slope_rad")]
@@ -135,11 +136,12 @@ def summarize_run(run_dir: Path, max_rows: int | None = None) -> pd.DataFrame:
     flags = [estimate_column(v, METRICS[name].flag) for v in variants for name in FLAG_METRICS]
     needed += [column for column in flags if column in recorded]
     rows = []
-    for group in truck_groups(run_dir, max_rows):
-        rows += _truck_rows(read_steps(run_dir, needed, trucks=group), variants, kinds, meta["scoring"])
+    for group in chunks.groups(max_rows):
+        rows += _truck_rows(chunks.read(needed, group), variants, kinds, meta["scoring"])
     columns = [
-        "run_id", "truck_id", "trip", "truck_class", "route", "load_kg", "mass_true_kg", "estimator", "kind", "quantity",
-        *metrics_of("summary"), "unit", "sumo_teleports", "sumo_emergency_stops", "sumo_collisions", "removed_early",
+        "run_id", "truck_id", "trip", "truck_class", "route", "load_kg", "mass_true_kg", "estimator", "kind",
+        "quantity", *metrics_of("summary"), "unit", "sumo_teleports", "sumo_emergency_stops", "sumo_collisions",
+        "removed_early",
     ]
     if not rows:
         return pd.DataFrame(columns=columns)
@@ -256,7 +258,8 @@ def fleet_table(summary: pd.DataFrame, n_resamples: int = N_RESAMPLES, seed: int
 
 
 def format_interval(mean: float, low: float, high: float) -> str:
-    """A mean with its interval, three significant digits: ``0.433 [0.412, 0.461]`` ("—" when the mean is not finite)."""
+    """A mean with its interval, three significant digits: ``0.433 [0.412, 0.461]`` ("—" when the mean is not
+    finite)."""
     return format_number(mean) if not np.isfinite(mean) else (
         f"{format_number(mean, 3)} [{format_number(low, 3)}, {format_number(high, 3)}]")
 
