@@ -70,7 +70,7 @@ def test_distance_profile_is_quantiles_over_trucks_of_each_trucks_bin_mean():
     assert profile.loc[0, ["q10", "q50", "q90"]].tolist() == pytest.approx(np.quantile(means, [0.1, 0.5, 0.9]))
     assert profile.loc[0, ["q10", "q50", "q90"]].tolist() == pytest.approx([2.0, 6.0, 10.0])
     assert profile.loc[1, ["q10", "q50", "q90"]].tolist() == pytest.approx([5.0, 5.0, 5.0])
-    with pytest.raises(ValueError, match="length_m = 0.0 must be > 0"):
+    with pytest.raises(ValueError, match=r"length_m = 0\.0 must be > 0"):
         truck_bin_means(s, error, ids, 0.0)
 
 
@@ -233,7 +233,8 @@ def test_bias_map_and_mass_map(tiny_run, tmp_path):
     counts = write_maps(tiny_run, tmp_path, metric="n_trucks", per_estimator=True)  # a count: one panel, no copies
     assert [p.name for p in counts[:2]] == ["network_slope_n_trucks.png", "network_slope_n_trucks_detail.png"]
     assert not list(tmp_path.glob("network_slope_n_trucks_imm_ckf*.png"))
-    named = write_maps(tiny_run, tmp_path, ["imm_ckf"], metric="median_truck_p95")  # the report's: no copy per estimator
+    # the report's: no copy per estimator
+    named = write_maps(tiny_run, tmp_path, ["imm_ckf"], metric="median_truck_p95")
     assert [p.name for p in named[:2]] == ["network_slope_median_truck_p95.png",
                                            "network_slope_median_truck_p95_detail.png"]
     assert named[2].name.startswith("elevation_")
