@@ -53,9 +53,9 @@ import pyarrow.parquet as pq
 
 from analysis.metrics.summary import summarize_run
 from analysis.rundir import (
-    CHUNK_GLOB, EXPERIMENT_FILE, SCENARIO_DIR, STEPS_DIR, TRIP_COLUMN, TRUCKS_FILE, chunk_index, chunk_paths, estimate_variant,
-    read_experiment, read_manifest, read_run_record, read_trucks, remove_results, replay_dir_name, sensor_column,
-    vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record, write_summary,
+    CHUNK_GLOB, EXPERIMENT_FILE, SCENARIO_DIR, STEPS_DIR, TRIP_COLUMN, TRUCKS_FILE, chunk_index, chunk_paths,
+    estimate_variant, read_experiment, read_manifest, read_run_record, read_trucks, remove_results, replay_dir_name,
+    sensor_column, vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record, write_summary,
 )
 from estimators.bank import TRUE_MASS, VariantSpec, validate_variants
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
@@ -130,7 +130,7 @@ def _copy_file(source: Path, target: Path) -> None:
     write_atomically(target, lambda tmp: shutil.copyfile(source, tmp))
 
 
-def _trip_codes(table: pa.Table, code_of: dict[str, int]) -> np.ndarray:
+def trip_codes(table: pa.Table, code_of: dict[str, int]) -> np.ndarray:
     """Trip codes (rows of the run's truck table) of a chunk's rows, from its ``truck_id`` and ``trip`` columns."""
     array = table["truck_id"].combine_chunks()
     names = array.dictionary.to_pylist()
@@ -141,7 +141,7 @@ def _trip_codes(table: pa.Table, code_of: dict[str, int]) -> np.ndarray:
     return lookup[inverse.ravel()]
 
 
-def _stepper(meta: dict, trucks, variants: list[VariantSpec]) -> tuple[FrameStepper, dict[str, int]]:
+def run_stepper(meta: dict, trucks, variants: list[VariantSpec]) -> tuple[FrameStepper, dict[str, int]]:
     """A :class:`FrameStepper` of ``variants`` over the run's trips, and each trip's code (its row in ``trucks``)."""
     code_of = {str(t): k for k, t in enumerate(trucks["vehicle_id"])}
     vehicles = {k: {f: float(row.get(vehicle_column(f), np.nan)) for f in VEHICLE_FIELDS}
@@ -171,7 +171,7 @@ def _replay_chunk(table: pa.Table, stepper: FrameStepper, code_of: dict[str, int
     signals = {name: table[sensor_column(name)].to_numpy() for name in SIGNALS + FLAGS
                if sensor_column(name) in table.column_names}  # an older recording lacks the optional signals
     estimates = stepper.step_rows(table["t_s"].to_numpy(), step_s, table["slot"].to_numpy(),
-                                  _trip_codes(table, code_of), signals)
+                                  trip_codes(table, code_of), signals)
     differing = {column for column, values in estimates.items() if estimate_variant(column) in checked and (
         column not in table.column_names or not np.array_equal(values, table[column].to_numpy(), equal_nan=True))}
     replayed = table.select([c for c in table.column_names if estimate_variant(c) not in recorded_names])
@@ -215,7 +215,7 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
         raise LogError(f"--out {out_dir}: is the run directory being replayed; give another directory")
     key = variants_key(variants)
     run_id = f"{meta['run_id']}-replay-{key}"
-    stepper, code_of = _stepper(meta, read_trucks(run_dir), variants)
+    stepper, code_of = run_stepper(meta, read_trucks(run_dir), variants)
     checked = checked_variants(variants, recorded)
     source = {"run_dir": str(run_dir), "run_id": meta["run_id"], "variants_key": key}
     step_s = meta["run"]["step_s"]

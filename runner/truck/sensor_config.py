@@ -127,7 +127,8 @@ class SensorConfig:
             if f.type in (bool, "bool"):
                 if not isinstance(value, bool):
                     raise ValueError(f"sensor config: '{f.name}' must be true or false, got {value!r}")
-            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            elif (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+                  or value < 0):
                 raise ValueError(f"sensor config: '{f.name}' must be a finite number >= 0, got {value!r}")
         for name in POSITIVE_FIELDS:
             if not getattr(self, name) > 0:
@@ -185,3 +186,55 @@ PRESETS: dict[str, SensorConfig] = {
                                  "wheel_speed_min_mps": 0.5, "accel_noise_mps2": 0.01, "yaw_rate_noise_degps": 0.05,
                                  "steering_noise_deg": 0.01}),
 }
+
+
+#: The sensor error sources of ``massgrade budget``: group -> member -> the SensorConfig fields it switches.
+#: A source is off when its fields take their ``perfect`` values.  Every error field belongs to exactly one
+#: member (a test checks it), so a new error field joins the budget by being listed here.
+ERROR_GROUPS: dict[str, dict[str, tuple[str, ...]]] = {
+    "torque": {"gain": ("torque_gain_bias_std",), "noise": ("torque_noise_rel",),
+               "resolution": ("torque_resolution_rel",), "latency": ("torque_latency_s",)},
+    "engine_speed": {"noise": ("engine_speed_noise_rpm",), "resolution": ("engine_speed_resolution_rpm",)},
+    "wheel": {"scale": ("wheel_scale_error_max",), "noise": ("wheel_speed_noise_mps",),
+              "resolution": ("wheel_speed_resolution_mps",), "min_speed": ("wheel_speed_min_mps",)},
+    "accelerometer": {"bias": ("accel_bias_std_mps2",), "misalignment": ("accel_misalignment_std_deg",),
+                      "chassis_pitch": ("chassis_pitch",), "noise": ("accel_noise_mps2",)},
+    "yaw_rate": {"bias": ("yaw_rate_bias_max_degps",), "noise": ("yaw_rate_noise_degps",)},
+    "steering": {"offset": ("steering_offset_max_deg",), "noise": ("steering_noise_deg",)},
+    "lateral_accelerometer": {"bias": ("lat_accel_bias_std_mps2",), "noise": ("lat_accel_noise_mps2",)},
+    "gnss": {"speed_noise": ("gnss_speed_noise_mps",),
+             "altitude": ("gnss_altitude_noise_m", "gnss_altitude_drift_std_m", "gnss_altitude_jump_rate_per_h",
+                          "gnss_altitude_jump_std_m")},
+}
+#: The channel switch a group's sensor needs (a group without one is always read).
+GROUP_CHANNEL = {"accelerometer": "accelerometer", "yaw_rate": "yaw_rate_sensor", "steering": "steering_sensor",
+                 "lateral_accelerometer": "lateral_accelerometer", "gnss": "gnss"}
+#: Fields no error source switches: the torque gain's clip (no gain without σ_g), the sensor switches, the rates
+#: and time constants.
+NOT_ERRORS = ("torque_gain_bias_limit", *CHANNEL_SWITCHES, *POSITIVE_FIELDS)
+
+
+def error_source_fields(source: str) -> tuple[str, ...]:
+    """The SensorConfig fields of an error source: a group (``"torque"``) or a member (``"torque.gain"``).
+
+    Raises
+    ------
+    ValueError
+        Not a group or member of :data:`ERROR_GROUPS`; the message lists them.
+    """
+    group, _, member = source.partition(".")
+    members = ERROR_GROUPS.get(group, {})
+    if member and member in members:
+        return members[member]
+    if not member and members:
+        return tuple(field for fields_ in members.values() for field in fields_)
+    known = [name for g, ms in ERROR_GROUPS.items() for name in (g, *(f"{g}.{m}" for m in ms))]
+    raise ValueError(f"unknown sensor error source {source!r}; known: {', '.join(known)}")
+
+
+def with_errors(config: SensorConfig, on: set[str] | frozenset[str]) -> SensorConfig:
+    """``config`` with only the error fields named in ``on`` kept, every other error field at its perfect value."""
+    perfect = PRESETS["perfect"]
+    off = {f.name: getattr(perfect, f.name) for f in fields(SensorConfig)
+           if f.name not in NOT_ERRORS and f.name not in on}
+    return dataclasses.replace(config, **off)
