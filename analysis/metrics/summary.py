@@ -116,6 +116,46 @@ def _truck_rows(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict
     return rows
 
 
+def _add_trip_info(table: pd.DataFrame, trucks: pd.DataFrame) -> None:
+    """In place: the trip's truck-table columns (``truck_id`` is its vehicle id until then), rmse_pct, converged."""
+    info = trucks.loc[table["truck_id"].astype(str)]
+    for column in ("truck_id", "trip", "truck_class", "route", "load_kg", "mass_true_kg"):
+        table[column] = info[column].to_numpy()
+    is_mass = table["quantity"] == "mass"
+    table["rmse_pct"] = np.where(is_mass, METRICS["rmse_pct"].of_trucks(table, "mass"), np.nan)
+    table["converged"] = table["converged"].astype("boolean").where(is_mass)
+
+
+def score_steps(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict[str, str], scoring: dict,
+                trucks: pd.DataFrame) -> pd.DataFrame:
+    """The summary's per-trip metrics of whole trips' steps held in memory, as :func:`summarize_run` scores them.
+
+    Parameters
+    ----------
+    steps : DataFrame
+        ``t_s``, ``truck_id`` (the trip's vehicle id, as :func:`analysis.rundir.read_steps` names it),
+        ``true.mass_kg``, ``true.slope_rad`` and the estimate columns of ``variants`` (flags optional).
+    variants : dict
+        {variant: [quantity, ...]}.
+    kinds : dict
+        {variant: kind}.
+    scoring : dict
+        The run's ``[scoring]``.
+    trucks : DataFrame
+        The run's truck table indexed by ``vehicle_id``.
+
+    Returns
+    -------
+    DataFrame
+        One row per (trip, variant, quantity): ``truck_id``, ``trip``, ``truck_class``, ``route``, ``load_kg``,
+        ``mass_true_kg``, ``estimator``, ``kind``, ``quantity``, ``unit`` and the summary's metrics.
+    """
+    table = pd.concat(_truck_rows(steps, variants, kinds, scoring), ignore_index=True)
+    table = table.reindex(columns=[*table.columns, *(c for c in metrics_of("summary") if c not in table.columns)])
+    _add_trip_info(table, trucks)
+    return table
+
+
 def summarize_run(run_dir: Path, max_rows: int | None = None) -> pd.DataFrame:
     """The summary table of a run directory (see module docstring for the columns).
 
@@ -138,20 +178,16 @@ def summarize_run(run_dir: Path, max_rows: int | None = None) -> pd.DataFrame:
     for group in truck_groups(run_dir, max_rows):
         rows += _truck_rows(read_steps(run_dir, needed, trucks=group), variants, kinds, meta["scoring"])
     columns = [
-        "run_id", "truck_id", "trip", "truck_class", "route", "load_kg", "mass_true_kg", "estimator", "kind", "quantity",
-        *metrics_of("summary"), "unit", "sumo_teleports", "sumo_emergency_stops", "sumo_collisions", "removed_early",
+        "run_id", "truck_id", "trip", "truck_class", "route", "load_kg", "mass_true_kg", "estimator", "kind",
+        "quantity", *metrics_of("summary"), "unit", "sumo_teleports", "sumo_emergency_stops", "sumo_collisions",
+        "removed_early",
     ]
     if not rows:
         return pd.DataFrame(columns=columns)
     summary = pd.concat(rows, ignore_index=True).reindex(columns=columns)
     trip = summary["truck_id"].astype(str)
-    info = trucks.loc[trip]
     summary["run_id"] = meta["run_id"]
-    for column in ("truck_id", "trip", "truck_class", "route", "load_kg", "mass_true_kg"):
-        summary[column] = info[column].to_numpy()
-    is_mass = summary["quantity"] == "mass"
-    summary["rmse_pct"] = np.where(is_mass, METRICS["rmse_pct"].of_trucks(summary, "mass"), np.nan)
-    summary["converged"] = summary["converged"].astype("boolean").where(is_mass)
+    _add_trip_info(summary, trucks)
     for column, key in (("sumo_teleports", "teleports"), ("sumo_emergency_stops", "emergency_stops"),
                         ("sumo_collisions", "collisions")):
         summary[column] = trip.map(trouble.get(key, {})).fillna(0).astype(np.int64).to_numpy()
@@ -256,7 +292,7 @@ def fleet_table(summary: pd.DataFrame, n_resamples: int = N_RESAMPLES, seed: int
 
 
 def format_interval(mean: float, low: float, high: float) -> str:
-    """A mean with its interval, three significant digits: ``0.433 [0.412, 0.461]`` ("—" when the mean is not finite)."""
+    """A mean with its interval, three significant digits: ``0.433 [0.412, 0.461]`` ("—" when not finite)."""
     return format_number(mean) if not np.isfinite(mean) else (
         f"{format_number(mean, 3)} [{format_number(low, 3)}, {format_number(high, 3)}]")
 

@@ -7,6 +7,7 @@
     massgrade init [DIR] [--force]
     massgrade batch [EXPERIMENT.toml ...] --out DIR [--workers N] [--scheduler ADDRESS] [--seeds N ...]
     massgrade replay RUN_DIR [--estimators FILE.toml] [--out DIR]
+    massgrade budget RUN_DIR [--estimator NAME ...] [--source NAME ...] [--out DIR] [--workers N]
     massgrade estimate LOG --vehicle VEHICLE.toml --out DIR [--estimators FILE.toml]
     massgrade estimators [EXPERIMENT.toml]
     massgrade net build [--spec FILE.toml] [--seed N] [--trucks N] --out DIR
@@ -29,8 +30,8 @@ import argparse
 import sys
 
 from analysis import cli as analysis_cli
-from runner.cli import (batch as cli_batch, estimators as cli_estimators, init as cli_init, logs as cli_logs,
-                        paper as cli_paper, run as cli_run)
+from runner.cli import (batch as cli_batch, budget as cli_budget, estimators as cli_estimators, init as cli_init,
+                        logs as cli_logs, paper as cli_paper, run as cli_run)
 from runner.cli.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED
 from runner.experiment.schema import ExperimentError
 from runner.sim.slots import FleetFullError
@@ -39,7 +40,7 @@ from sumo_net import cli as net_cli
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "build_parser", "main"]
 
 #: Modules whose ``register(subparsers)`` adds their subcommands, in the order of ``massgrade --help``.
-COMMAND_MODULES = (cli_init, cli_run, cli_batch, cli_logs, cli_estimators, net_cli, analysis_cli, cli_paper)
+COMMAND_MODULES = (cli_init, cli_run, cli_batch, cli_logs, cli_budget, cli_estimators, net_cli, analysis_cli, cli_paper)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -157,9 +157,10 @@ class FrameSynthesizer:
 
 @dataclass(frozen=True)
 class SynthesizedChunk:
-    """One recorded chunk's key columns and its re-synthesized frame signals (one array per row)."""
+    """One recorded chunk's key and truth columns (:data:`KEY_COLUMNS`, :data:`TRUTH_COLUMNS`) and its
+    re-synthesized frame signals (one array per row)."""
 
-    keys: pa.Table
+    table: pa.Table
     signals: dict[str, np.ndarray]
 
 
@@ -199,4 +200,4 @@ def synthesize_chunks(run_dir: str | Path, setup: SensorSetup | None = None) -> 
                                     {c: v[rows] for c, v in truth.items()})
             for name, values in step.items():
                 out[name][rows] = values
-        yield SynthesizedChunk(table.select([c for c in KEY_COLUMNS if c in table.column_names]), out)
+        yield SynthesizedChunk(table, out)
