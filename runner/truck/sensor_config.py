@@ -192,7 +192,7 @@ PRESETS: dict[str, SensorConfig] = {
 #: A source is off when its fields take their ``perfect`` values.  Every error field belongs to exactly one
 #: member (a test checks it), so a new error field joins the budget by being listed here.
 ERROR_GROUPS: dict[str, dict[str, tuple[str, ...]]] = {
-    "torque": {"gain": ("torque_gain_bias_std",), "noise": ("torque_noise_rel",),
+    "torque": {"gain": ("torque_gain_bias_std", "torque_gain_bias_limit"), "noise": ("torque_noise_rel",),
                "resolution": ("torque_resolution_rel",), "latency": ("torque_latency_s",)},
     "engine_speed": {"noise": ("engine_speed_noise_rpm",), "resolution": ("engine_speed_resolution_rpm",)},
     "wheel": {"scale": ("wheel_scale_error_max",), "noise": ("wheel_speed_noise_mps",),
@@ -209,9 +209,8 @@ ERROR_GROUPS: dict[str, dict[str, tuple[str, ...]]] = {
 #: The channel switch a group's sensor needs (a group without one is always read).
 GROUP_CHANNEL = {"accelerometer": "accelerometer", "yaw_rate": "yaw_rate_sensor", "steering": "steering_sensor",
                  "lateral_accelerometer": "lateral_accelerometer", "gnss": "gnss"}
-#: Fields no error source switches: the torque gain's clip (no gain without σ_g), the sensor switches, the rates
-#: and time constants.
-NOT_ERRORS = ("torque_gain_bias_limit", *CHANNEL_SWITCHES, *POSITIVE_FIELDS)
+#: Fields no error source switches: the sensor switches, the rates and time constants.
+NOT_ERRORS = (*CHANNEL_SWITCHES, *POSITIVE_FIELDS)
 
 
 def error_source_fields(source: str) -> tuple[str, ...]:
