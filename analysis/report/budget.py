@@ -8,6 +8,7 @@ rmse_all − rmse_without, the error that switching the source off removes.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,8 @@ import pandas as pd
 from analysis.report.document import Document, format_number
 from sumo_net.files import write_csv_atomic, write_figure_png, write_text_atomic
 
+#: The budget's directory in a run directory (``massgrade budget``'s default ``--out``, ``[run] budget = true``).
+BUDGET_DIR = "budget"
 #: The budget's file names in its output directory; the figure is ``budget_<quantity>.png``.
 BUDGET_CSV, BUDGET_MD = "budget.csv", "budget.md"
 #: The reserved sources of the table.
@@ -123,3 +126,30 @@ def write_budget(table: pd.DataFrame, out_dir: Path, run_label: str) -> list[Pat
             figures[quantity] = figure_name(quantity)
     written.append(write_text_atomic(out_dir / BUDGET_MD, budget_document(table, run_label, figures).markdown()))
     return written
+
+
+def add_budget_section(doc: Document, run_dir: Path, out: Path) -> bool:
+    """Add the error-budget section of ``RUN_DIR/budget/budget.csv`` to a run's report, if there is one.
+
+    Per quantity: the fleet rows (:func:`fleet_rows`) and the figure, linked relative to ``out``.
+    Returns whether it was added.
+    """
+    csv = Path(run_dir) / BUDGET_DIR / BUDGET_CSV
+    if not csv.is_file():
+        return False
+    table = pd.read_csv(csv)
+    doc.heading("Error budget")
+    doc.paragraph(f"Each estimator's error by sensor error source (`massgrade budget`; every source in "
+                  f"`{BUDGET_DIR}/{BUDGET_MD}`): `all` the run's own sensors, `none` every sensor error off and no "
+                  "faults, the largest source by contribution (all − without), the oracle batch `floor` and "
+                  "efficiency = all / floor.")
+    for quantity in ("mass", "slope"):
+        fleet = fleet_rows(table, quantity)
+        if fleet.empty:
+            continue
+        doc.heading(quantity, level=3)
+        doc.table(_cells(fleet), align="l" + "r" * 4 + "lr")
+        figure = csv.parent / figure_name(quantity)
+        if figure.is_file():
+            doc.image(Path(os.path.relpath(figure, out)).as_posix(), f"{quantity} error budget")
+    return True

@@ -32,6 +32,7 @@ import pandas as pd
 from analysis.compare.compare import VariantComparison, compare_variants, read_summary, write_comparison
 from analysis.compare.markdown import add_comparison
 from analysis.compare.ranking import METRIC_UNITS
+from analysis.report.budget import add_budget_section
 from analysis.report.document import Document, format_number
 from analysis.rundir import SUMMARY_FILE, read_experiment, read_run_record, read_trucks
 from analysis.metrics.conditions import truck_rmse_column
@@ -187,6 +188,7 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
     _add_conditions(doc, run_dir, summary, shown, seed)
     if maps and "slope" in shown:
         written += _add_maps(doc, run_dir, shown["slope"], out)
+    add_budget_section(doc, run_dir, out)
     return [*_write(doc, out), *written]
 
 
@@ -198,7 +200,8 @@ def _add_fleet_table(doc: Document, run_dir: Path, summary: pd.DataFrame, seed: 
     doc.paragraph("Per estimator: `mass_rmse_kg` pooled over all scored samples; the other columns are means over "
                   "trucks with a 95 % bootstrap CI over trucks (`t_conv_5pct_s`: time until the mass error "
                   f"settled within ±5 %, over the trucks where it did); `converged_{tolerance:.0%}` = share of trucks "
-                  f"whose mass error stayed within {100 * tolerance:g} % over their last {scoring['converged_window_s']:g} s; "
+                  f"whose mass error stayed within {100 * tolerance:g} % over their last "
+                  f"{scoring['converged_window_s']:g} s; "
                   "`gated_share` = share of the recorded steps on which the variant rejected a present "
                   "measurement (supervision or χ² gate).")
     cells = fleet_cells(fleet_table(summary, seed=seed), tolerance)

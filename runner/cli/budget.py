@@ -6,8 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-#: The budget's directory inside the run directory (the default ``--out``).
-BUDGET_DIR = "budget"
+from analysis.report.budget import BUDGET_DIR
 
 
 def _cmd_budget(args: argparse.Namespace) -> int:

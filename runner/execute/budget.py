@@ -43,8 +43,9 @@ from analysis.metrics.summary import estimate_columns, score_steps
 from analysis.rundir import (
     chunk_paths, estimate_column, is_run_dir, load_summary, read_experiment, read_trucks, step_columns, true_column,
 )
-from estimators.bank import TRUE_MASS, VariantSpec
+from estimators.bank import VariantSpec
 from estimators.plugins import plugin_dirs, use_plugin_dirs
+from estimators.registry import estimator_class
 from runner.execute.floors import FloorInputs, fleet_floors
 from runner.execute.replay import recorded_variants, run_stepper, trip_codes
 from runner.execute.resynthesis import SensorSetup, recorded_setup, synthesize_chunks
@@ -127,7 +128,8 @@ def select_variants(meta: dict, names: Sequence[str] | None) -> tuple[list[Varia
         if name not in needed:
             needed.add(name)
             source = by_name[name].mass_source
-            todo += [source] if source in by_name and source != TRUE_MASS else []
+            if estimator_class(by_name[name].kind).needs_mass and source in by_name:
+                todo.append(source)
     return [v for v in recorded if v.name in needed], requested
 
 

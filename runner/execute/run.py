@@ -6,6 +6,7 @@ See :mod:`analysis.rundir.layout` for the layout of the directory written here.
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,6 +62,15 @@ def write_run_report(run_dir: Path, progress: bool) -> list[Path]:
     if progress:
         print(f"massgrade: wrote {files[0]} and {files[1].name} ({len(files) - 2} figures and tables)", file=sys.stderr)
     return files
+
+
+def write_run_budget(run_dir: Path, progress: bool) -> list[Path]:
+    """The error budget of a finished run (:func:`runner.execute.budget.error_budget`) into ``RUN_DIR/budget/``."""
+    from analysis.report.budget import BUDGET_DIR, write_budget
+    from runner.execute.budget import error_budget
+
+    budget = error_budget(run_dir, workers=min(4, os.cpu_count() or 1), progress=progress)
+    return write_budget(budget.table, run_dir / BUDGET_DIR, read_experiment(run_dir)["run_id"])
 
 
 def truck_table(fleet: dict[str, FleetEntry]) -> pa.Table:
@@ -142,7 +152,8 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
     if resume:
         recorded = read_experiment(run_dir)["run_id"]
         if recorded != experiment.run_id:
-            raise ValueError(f"{run_dir}: holds run {recorded}, not {experiment.run_id}: cannot resume it with this experiment")
+            raise ValueError(f"{run_dir}: holds run {recorded}, not {experiment.run_id}: cannot resume it with this "
+                             "experiment")
         scenario = Scenario.from_dir(run_dir / SCENARIO_DIR)
     else:
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -156,6 +167,8 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
     write_run_record(run_dir, run_record(experiment, outcome))
     summary = summarize_run(run_dir)
     write_summary(run_dir, summary)
+    if experiment.run.budget and not outcome.interrupted:
+        write_run_budget(run_dir, progress)
     report = write_run_report(run_dir, progress) if experiment.run.report and not outcome.interrupted else []
     return RunResult(run_dir, experiment.run_id, outcome, summary, fleet_table(summary), report)
 

@@ -39,6 +39,9 @@ class RunConfig:
     report : bool
         Write the run's ``report.md`` / ``report.html``
         (:func:`analysis.report.report.write_report`) after its summary.
+    budget : bool
+        Also compute the run's error budget (``massgrade budget``) into
+        ``RUN_DIR/budget/`` before the report, which then has a budget section.
     """
 
     duration_s: float = 1200.0
@@ -51,6 +54,7 @@ class RunConfig:
     checkpoint_every_s: float = 30.0
     sumo_energy: bool = False
     report: bool = True
+    budget: bool = False
 
     def __post_init__(self) -> None:
         if self.duration_s <= 0:
@@ -69,7 +73,7 @@ class RunConfig:
     @property
     def n_steps(self) -> int:
         """Number of simulation steps."""
-        return int(round(self.duration_s / self.step_s))
+        return round(self.duration_s / self.step_s)
 
 
 @dataclass(frozen=True)
