@@ -218,3 +218,14 @@ def test_budget_cli_and_bad_input(runs, tmp_path, capsys):
         pq.write_table(table.drop_columns(["true.accel_mps2"]), path)
     with pytest.raises(LogError, match=r"true\.accel_mps2"):
         next(synthesize_chunks(lacking))
+
+
+def test_run_with_budget_true_writes_it_and_the_report_section(workdir):
+    text = _experiment("with_budget", "can_only", False).replace("report = false", "report = true\nbudget = true")
+    text = text.replace("n_trucks = 5", "n_trucks = 2").replace("duration_s = 90.0", "duration_s = 40.0")
+    (workdir / "with_budget.toml").write_text(text)
+    assert main(["run", "with_budget.toml", "--out", "with_budget", "--quiet"]) == 0
+    table = pd.read_csv(workdir / "with_budget" / "budget" / BUDGET_CSV)
+    assert set(table["source"]) == {"all", "none", "torque", "engine_speed", "wheel"}  # can_only: no IMU, no faults
+    report = (workdir / "with_budget" / "report.md").read_text()
+    assert "## Error budget" in report and "budget/budget_mass.png" in report
