@@ -91,7 +91,8 @@ def budget_figure(table: pd.DataFrame, quantity: str, columns: int = 3):
     fleet = fleet_rows(table, quantity)
     n = len(fleet)
     rows = int(np.ceil(n / columns))
-    fig, axes = plt.subplots(rows, min(n, columns), figsize=(4.2 * min(n, columns), 2.8 * rows), squeeze=False)
+    size = (max(4.2 * min(n, columns), 5.0), 2.8 * rows + 0.9)
+    fig, axes = plt.subplots(rows, min(n, columns), figsize=size, squeeze=False)
     unit = table.loc[table["quantity"] == quantity, "unit"].iloc[0]
     for ax, (_, row) in zip(axes.flat, fleet.iterrows()):
         group = table[(table["estimator"] == row["estimator"]) & (table["quantity"] == quantity)]
@@ -108,9 +109,10 @@ def budget_figure(table: pd.DataFrame, quantity: str, columns: int = 3):
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
-    axes.flat[0].legend(fontsize=6, loc="lower right")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=3 if n > 1 else 2, frameon=False)
     fig.suptitle(f"{quantity} error budget: fleet mean of the per-trip RMSE", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.9 / (2.8 * rows + 0.9), 1, 1))
     return fig
 
 
