@@ -39,9 +39,9 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from analysis.metrics.summary import estimate_columns, score_steps
+from analysis.metrics.summary import QUANTITIES, estimate_columns, score_steps
 from analysis.rundir import (
-    chunk_paths, estimate_column, is_run_dir, load_summary, read_experiment, read_trucks, step_columns, true_column,
+    SUMMARY_FILE, chunk_paths, estimate_column, is_run_dir, load_summary, read_experiment, read_trucks, true_column,
 )
 from estimators.bank import VariantSpec
 from estimators.plugins import plugin_dirs, use_plugin_dirs
@@ -147,8 +147,7 @@ def evaluate_case(run_dir: Path, case: BudgetCase, variants: list[VariantSpec], 
     stepper, code_of = run_stepper(meta, trucks, variants)
     vehicle_ids = trucks["vehicle_id"].astype(str).to_numpy()
     wanted = estimate_columns(list(stepper.columns))
-    keep = [estimate_column(v, suffix) for v, qs in wanted.items() for q in qs
-            for suffix in (("mass_kg",) if q == "mass" else ("slope_rad",))]
+    keep = [estimate_column(v, QUANTITIES[q][0]) for v, qs in wanted.items() for q in qs]
     updated = [c for v in wanted if (c := estimate_column(v, "updated")) in stepper.columns]
     parts, floor_parts = [], []
     for chunk in synthesize_chunks(run_dir, case.setup):
@@ -196,7 +195,7 @@ def _run_cases(run_dir: Path, cases: list[BudgetCase], variants: list[VariantSpe
         futures = [pool.submit(evaluate_case, run_dir, case, variants, case.mode == ALL) for case in cases]
         for future in as_completed(futures):
             case, scores, floor = future.result()
-            results[(case.source, case.mode)] = (fleet_scores(scores), floor, scores)
+            results[(case.source, case.mode)] = (fleet_scores(scores), floor)
             bar.set_postfix_str(f"{case.source}: {case.mode}", refresh=False)
             bar.update()
     bar.close()
@@ -207,10 +206,9 @@ def check_run(run_dir: Path) -> None:
     """FileNotFoundError unless ``run_dir`` is a run directory with recorded steps and a summary."""
     if not is_run_dir(run_dir):
         raise FileNotFoundError(f"{run_dir}: not a run directory (no experiment.json)")
-    if not chunk_paths(run_dir) or not (run_dir / "summary.parquet").is_file():
-        raise FileNotFoundError(f"{run_dir}: the run has no results (no recorded steps or no summary.parquet): "
+    if not chunk_paths(run_dir) or not (run_dir / SUMMARY_FILE).is_file():
+        raise FileNotFoundError(f"{run_dir}: the run has no results (no recorded steps or no {SUMMARY_FILE}): "
                                 "finish it with massgrade run --resume, or run it again")
-    step_columns(run_dir)
 
 
 @dataclass(frozen=True)
@@ -238,7 +236,7 @@ def budget_table(results: dict, sources: list[str], requested: list[str]) -> pd.
     the reserved rows read as sources: ``all`` (without it: ``none``; only it: ``all``) and ``none`` (without
     it: ``all``; only it: ``none``).
     """
-    every, floors, _ = results[(ALL, ALL)]
+    every, floors = results[(ALL, ALL)]
     nothing = results[(NONE, NONE)][0]
     rows = []
     for estimator, quantity in every.index:

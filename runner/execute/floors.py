@@ -33,10 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from analysis.rundir import true_column
 from estimators.features import FrameFeatures
 from estimators.frame import Frame, VehicleParams
 from estimators.presets import TUNED_SLOPE
 from estimators.vehicle_dynamics import GRAVITY
+from runner.execute.resynthesis import SynthesizedChunk
+from runner.logs.frames import FrameStepper
 
 #: Huber threshold in robust standard deviations, and the reweighting iterations of the mass fit.
 HUBER_K, HUBER_ITERATIONS = 1.345, 10
@@ -58,7 +61,8 @@ class FloorInputs:
     columns: dict[str, np.ndarray]
 
     @classmethod
-    def of_chunk(cls, codes: np.ndarray, chunk, stepper, updated: dict[str, np.ndarray]) -> FloorInputs:
+    def of_chunk(cls, codes: np.ndarray, chunk: SynthesizedChunk, stepper: FrameStepper,
+                 updated: dict[str, np.ndarray]) -> FloorInputs:
         """The inputs of one synthesized chunk (``stepper``: the FrameStepper that holds each trip's constants)."""
         n = len(codes)
         vehicle = VehicleParams.empty(n)
@@ -73,8 +77,8 @@ class FloorInputs:
         return cls({"code": codes, "t_s": table["t_s"].to_numpy(), "y": features.regression_force_N,
                     "phi": features.excitation_mps2, "wheel_speed_mps": chunk.signals["wheel_speed_mps"],
                     "accel_long_mps2": chunk.signals["accel_long_mps2"],
-                    "true_slope_rad": table["true.slope_rad"].to_numpy(),
-                    "true_mass_kg": table["true.mass_kg"].to_numpy(), **updated})
+                    "true_slope_rad": table[true_column("slope_rad")].to_numpy(),
+                    "true_mass_kg": table[true_column("mass_kg")].to_numpy(), **updated})
 
     @classmethod
     def concat(cls, parts: list[FloorInputs]) -> FloorInputs:
