@@ -44,6 +44,7 @@ import hashlib
 import json
 import shutil
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -180,6 +181,36 @@ def _replay_chunk(table: pa.Table, stepper: FrameStepper, code_of: dict[str, int
     return replayed, differing
 
 
+def _replay_chunks(run_dir: Path, stepper: FrameStepper, out_dir: Path, code_of: dict[str, int], step_s: float,
+                   checked: list[str], recorded_names: set[str]) -> tuple[list[str], int, float | None, set[str]]:
+    """Replay the chunks in order, reading the next one and writing the last one while this one is stepped.
+
+    ``manifest.json`` lists a chunk once it is written.  Returns the chunks written, the rows, the last
+    time and the differing columns.
+    """
+    paths = chunk_paths(run_dir)
+    written, rows, last_t, differing = [], 0, None, set()
+    with ThreadPoolExecutor(max_workers=2) as io:
+        reading = io.submit(pq.read_table, paths[0]) if paths else None
+        writing = None
+        for k, path in enumerate(paths):
+            table = reading.result()
+            if k + 1 < len(paths):
+                reading = io.submit(pq.read_table, paths[k + 1])
+            replayed, differ = _replay_chunk(table, stepper, code_of, step_s, checked, recorded_names)
+            if writing is not None:
+                written.append(writing.result())
+                write_manifest(out_dir, "running", written, rows, last_t, 1, step_s)
+            writing = io.submit(write_chunk, out_dir, chunk_index(path.name), replayed)
+            differing |= differ
+            rows += table.num_rows
+            last_t = float(table["t_s"][-1].as_py()) if table.num_rows else last_t
+        if writing is not None:
+            written.append(writing.result())
+            write_manifest(out_dir, "running", written, rows, last_t, 1, step_s)
+    return written, rows, last_t, differing
+
+
 def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
                out_dir: str | Path | None = None) -> ReplayOutcome:
     """Re-run estimator variants on a recorded run's sensor frames into a run-shaped directory.
@@ -223,15 +254,8 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
                                       "estimators": [dataclasses.asdict(v.resolved()) for v in variants]})
 
     t0 = time.perf_counter()
-    written, rows, last_t, differing = [], 0, None, set()
-    for path in chunk_paths(run_dir):
-        table = pq.read_table(path)
-        replayed, differ = _replay_chunk(table, stepper, code_of, step_s, checked, {v.name for v in recorded})
-        written.append(write_chunk(out_dir, chunk_index(path.name), replayed))
-        differing |= differ
-        rows += table.num_rows
-        last_t = float(table["t_s"][-1].as_py()) if table.num_rows else last_t
-        write_manifest(out_dir, "running", written, rows, last_t, 1, step_s)
+    written, rows, last_t, differing = _replay_chunks(run_dir, stepper, out_dir, code_of, step_s, checked,
+                                                      {v.name for v in recorded})
     wall_s = time.perf_counter() - t0
     for stale in (out_dir / STEPS_DIR).glob(CHUNK_GLOB):
         if stale.name not in written:  # from an earlier, longer replay into the same directory
