@@ -38,6 +38,7 @@ import pandas as pd
 from analysis.compare.compare import VariantComparison, compare_variants, read_summary, write_comparison
 from analysis.compare.markdown import add_comparison
 from analysis.compare.ranking import METRIC_UNITS
+from analysis.report.budget import add_budget_section
 from analysis.report.document import Document, format_number
 from analysis.rundir import SUMMARY_FILE, read_experiment, read_run_record, read_trucks
 from analysis.metrics.conditions import truck_rmse_column
@@ -198,6 +199,7 @@ def write_report(run_dir: str | Path, out_dir: str | Path | None = None, seed: i
     _add_conditions(doc, scores, shown)
     if mapped is not None:
         written += _add_maps(doc, mapped.write(out / "maps", per_estimator=False).pngs, shown["slope"], out)
+    add_budget_section(doc, run_dir, out)
     return [*_write(doc, out), *written]
 
 
