@@ -67,7 +67,7 @@ def write_plain_xml(layout: Layout, out_dir: Path) -> tuple[Path, Path]:
             for node_id, i in ((edge.from_node, edge.start), (edge.to_node, edge.stop)):
                 if node_id not in placed:
                     placed.add(node_id)
-                    node_lines.append(_node_line(node_id, road.x_m[i], road.y_m[i], road.z_m[i]))
+                    node_lines.append(node_line(node_id, road.x_m[i], road.y_m[i], road.z_m[i]))
             points = range(edge.start, edge.stop + 1)
             shape = " ".join(f"{road.x_m[i]:.4f},{road.y_m[i]:.4f},{road.z_m[i]:.4f}" for i in points)
             edge_lines.append(
@@ -82,7 +82,7 @@ def write_plain_xml(layout: Layout, out_dir: Path) -> tuple[Path, Path]:
     return nod, edg
 
 
-def _node_line(node_id: str, x: float, y: float, z: float) -> str:
+def node_line(node_id: str, x: float, y: float, z: float) -> str:
     """A priority node with a tiny octagonal junction shape of radius :data:`JUNCTION_RADIUS_M`."""
     angles = np.arange(8) * np.pi / 4
     shape = " ".join(
