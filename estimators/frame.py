@@ -36,9 +36,12 @@ SIGNALS: tuple[str, ...] = (
     "lat_accel_mps2",
     "gnss_speed_mps",
     "gnss_altitude_m",
+    "map_grade_rad",
+    "map_grade_std_rad",
 )
 #: Signals a sensor set may lack entirely; they may be omitted when constructing a :class:`Frame` (then NaN).
-OPTIONAL_SIGNALS: tuple[str, ...] = ("lat_accel_mps2", "gnss_speed_mps", "gnss_altitude_m")
+OPTIONAL_SIGNALS: tuple[str, ...] = ("lat_accel_mps2", "gnss_speed_mps", "gnss_altitude_m", "map_grade_rad",
+                                     "map_grade_std_rad")
 #: Names of the per-slot boolean flags of a frame.
 FLAGS: tuple[str, ...] = ("brake", "shifting")
 
@@ -98,6 +101,11 @@ class Frame:
         GNSS speed over ground (horizontal), m/s; NaN between fixes or without GNSS.
     gnss_altitude_m : ndarray, shape (N,), optional
         GNSS altitude, m; NaN between fixes or without GNSS.
+    map_grade_rad : ndarray, shape (N,), optional
+        Slope of the road under the truck from a grade map (a prior, not a
+        measurement of this truck), rad, positive uphill; NaN off the map.
+    map_grade_std_rad : ndarray, shape (N,), optional
+        The map's stated standard deviation of that slope, rad (NaN off the map).
     brake : ndarray of bool, shape (N,)
         Brake switch (service brake applied).
     shifting : ndarray of bool, shape (N,)
@@ -119,6 +127,8 @@ class Frame:
     lat_accel_mps2: np.ndarray | None = None
     gnss_speed_mps: np.ndarray | None = None
     gnss_altitude_m: np.ndarray | None = None
+    map_grade_rad: np.ndarray | None = None
+    map_grade_std_rad: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in OPTIONAL_SIGNALS:

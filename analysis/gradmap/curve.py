@@ -82,24 +82,28 @@ def accuracy_against_passes(observations: pd.DataFrame, network: RoadNetwork, fu
 
 
 def plot_curve(curve: pd.DataFrame, goal_deg: float, title: str, path) -> None:
-    """``passes.png``: RMSE against passes (log axes), one line and band per route class, the goal dashed."""
+    """``passes.png``: RMSE against passes (log axes), one line and band per route class (not ``all``), the goal dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     from sumo_net.files import write_figure_png
 
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    for route_class, group in curve.groupby("route_class", sort=False):
-        style = {"color": "black", "lw": 2.2} if route_class == ALL_CLASSES else {"lw": 1.6}
-        line, = ax.plot(group["passes"], group["rmse_deg"], marker="o", label=route_class, **style)
+    for route_class, group in curve[curve["route_class"] != ALL_CLASSES].groupby("route_class", sort=False):
+        line, = ax.plot(group["passes"], group["rmse_deg"], marker="o", lw=1.6, label=route_class)
         ax.fill_between(group["passes"], group["rmse_ci_low"], group["rmse_ci_high"], color=line.get_color(),
                         alpha=0.15, lw=0)
     ax.axhline(goal_deg, color="grey", ls="--", lw=1, label=f"goal {goal_deg:g}°")
     ax.set(xscale="log", yscale="log", xlabel="passes per segment (the first n in time)",
            ylabel="map RMSE against the designed slope [deg]", title=title)
+    plain = FuncFormatter(lambda value, _pos: f"{value:g}")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(plain)
+        axis.set_minor_formatter(plain)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, title="95 % bands: bootstrap over segments", title_fontsize=7)
     fig.tight_layout()
     write_figure_png(fig, path)
