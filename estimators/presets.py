@@ -25,6 +25,9 @@ the bench's wheel-speed sensor, derived from the sensor model:
 * imm_ckf adds a Markov chain [[0.995, 0.005], [0.005, 0.995]] per step
   (mean sojourn 20 s at 10 Hz) and uses the same Q for both models.
 
+The map-aided kinds (:data:`estimators.registry.MAP_AIDED`) have the
+presets of the kinds they add the map to, in :data:`MAP_AIDED_PRESETS`.
+
 A plugin class may offer presets of its own in a class attribute
 ``presets = {"name": {hyperparameter: value}}``.
 """
@@ -33,7 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from estimators.registry import REGISTRY, estimator_class
+from estimators.registry import MAP_AIDED, REGISTRY, estimator_class
 
 #: Wheel-speed noise and resolution the tuned R is derived from (runner defaults), m/s.
 WHEEL_SPEED_NOISE_MPS = 0.02
@@ -69,11 +72,18 @@ PRESETS: Mapping[str, Mapping[str, Mapping[str, object]]] = {
     "paper": {kind: defaults for kind, (_cls, defaults) in REGISTRY.items()},
     "tuned": {**{kind: TUNED_SLOPE for kind in SLOPE_FILTER_KINDS}, "imm_ckf": TUNED_IMM},
 }
+#: The same presets of the map-aided kinds (kept apart: a preset's variants, :func:`estimators.bank.preset_variants`,
+#: are the kinds of :data:`PRESETS`).
+MAP_AIDED_PRESETS: Mapping[str, Mapping[str, Mapping[str, object]]] = {
+    "paper": {kind: defaults for kind, (_cls, defaults) in MAP_AIDED.items()},
+    "tuned": {"ckf_kinematic_map": TUNED_SLOPE, "ckf_dynamic_map": TUNED_SLOPE, "imm_ckf_map": TUNED_IMM},
+}
 
 
 def presets_of(kind: str) -> dict[str, Mapping[str, object]]:
     """Preset name -> hyperparameters, of every preset ``kind`` has (built-in ones, then its class's own)."""
-    found = {name: table[kind] for name, table in PRESETS.items() if kind in table}
+    found = {name: table[kind] for presets in (PRESETS, MAP_AIDED_PRESETS) for name, table in presets.items()
+             if kind in table}
     return {**found, **estimator_class(kind).presets}
 
 

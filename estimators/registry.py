@@ -10,7 +10,14 @@ Peng (2005, Vehicle System Dynamics 43(1):31-55); its forgetting factors
 The defaults below are the classes' own ``__init__`` defaults made explicit,
 so one table states what "paper defaults" means.
 
-A kind that is not in the table is resolved as a plugin, an import path
+The map-aided kinds (:data:`MAP_AIDED`) read the frame's grade map
+(``map_grade_rad``, ``map_grade_std_rad``; ``[estimation] grade_map`` of an
+experiment); without a map they are their plain twins (the CAN-only
+``mffrls_map_grade`` then assumes a flat road).  They are built in but not
+part of "every kind" (:data:`REGISTRY`, what an experiment without
+``[[estimators]]`` runs).
+
+A kind that is not in either table is resolved as a plugin, an import path
 ``"module:Class"`` or an installed entry point (:mod:`estimators.plugins`).
 """
 
@@ -22,9 +29,10 @@ from collections.abc import Mapping
 
 from estimators import plugins
 from estimators.base import Estimator
-from estimators.mass import FFRLS, MFFRLS, MFFRLSOffset, RLSMultipleForgetting
+from estimators.mass import FFRLS, MFFRLS, MapGradeMFFRLS, MapOffsetMFFRLS, MFFRLSOffset, RLSMultipleForgetting
 from estimators.slope import (PAPER_COMPENSATOR_WEIGHT, PAPER_GATE, PAPER_MEASUREMENT_NOISE, PAPER_PROCESS_NOISE,
-                              PAPER_TRANSITION, CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF)
+                              PAPER_TRANSITION, CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF,
+                              MapCKFDynamic, MapCKFKinematic, MapIMMCKF)
 
 _SLOPE = {"process_noise": PAPER_PROCESS_NOISE, "measurement_noise": PAPER_MEASUREMENT_NOISE, "gate": PAPER_GATE}
 _DYNAMIC = {**_SLOPE, "compensator_weight": PAPER_COMPENSATOR_WEIGHT}
@@ -41,6 +49,15 @@ REGISTRY: dict[str, tuple[type[Estimator], dict[str, object]]] = {
     "ekf_dynamic": (EKFDynamic, dict(_DYNAMIC)),
     "imm_ckf": (IMMCKF, {**_DYNAMIC, "transition": PAPER_TRANSITION}),
 }
+#: Map-aided kinds: name -> (class, defaults), those of the kind each adds the map to.
+MAP_AIDED: dict[str, tuple[type[Estimator], dict[str, object]]] = {
+    "mffrls_map_grade": (MapGradeMFFRLS, dict(REGISTRY["mffrls"][1])),
+    "mffrls_map_offset": (MapOffsetMFFRLS, dict(REGISTRY["mffrls"][1])),
+    "ckf_kinematic_map": (MapCKFKinematic, dict(_SLOPE)),
+    "ckf_dynamic_map": (MapCKFDynamic, dict(_DYNAMIC)),
+    "imm_ckf_map": (MapIMMCKF, dict(REGISTRY["imm_ckf"][1])),
+}
+_BUILT_IN = {**REGISTRY, **MAP_AIDED}
 
 
 #: The default of a hyperparameter that has none (:meth:`Kind.hyperparameters`).
@@ -84,15 +101,15 @@ def resolve(kind: str) -> Kind:
         Unknown kind (the message lists the known ones), or a plugin that does not
         load (:class:`estimators.plugins.PluginError`).
     """
-    if kind in REGISTRY:
-        cls, defaults = REGISTRY[kind]
+    if kind in _BUILT_IN:
+        cls, defaults = _BUILT_IN[kind]
         return Kind(kind, cls, dict(defaults), "built-in")
     if plugins.is_import_path(kind):
         return Kind(kind, plugins.load_import_path(kind), {}, "import path")
     points = plugins.entry_points()
     if kind in points:
         return Kind(kind, plugins.load_entry_point(points[kind]), {}, plugins.entry_point_origin(points[kind]))
-    raise ValueError(f"unknown estimator kind {kind!r}; known: {sorted(REGISTRY) + sorted(points)}, or an import "
+    raise ValueError(f"unknown estimator kind {kind!r}; known: {sorted(_BUILT_IN) + sorted(points)}, or an import "
                      "path 'package.module:ClassName'")
 
 
@@ -102,8 +119,8 @@ def estimator_class(kind: str) -> type[Estimator]:
 
 
 def installed_kind_names() -> list[str]:
-    """The built-in kinds, then the installed entry points not shadowed by a built-in name."""
-    return list(REGISTRY) + sorted(set(plugins.entry_points()) - set(REGISTRY))
+    """The built-in kinds (map-aided ones last), then the installed entry points not shadowed by a built-in name."""
+    return list(_BUILT_IN) + sorted(set(plugins.entry_points()) - set(_BUILT_IN))
 
 
 def check_params(kind: str, params: Mapping[str, object]) -> type[Estimator]:

@@ -3,12 +3,15 @@
 :mod:`~estimators.mass.ffrls` (FFRLS, the paper's MFFRLS),
 :mod:`~estimators.mass.offset` (MFFRLS with a jointly estimated accelerometer offset),
 :mod:`~estimators.mass.rls_mf` (Vahidi et al.'s multiple forgetting of mass and grade),
+:mod:`~estimators.mass.map_grade` (MFFRLS with a grade map: CAN-only on the map's grade, or the offset against it),
 all supervised by :mod:`~estimators.mass.supervision`.
 """
 
 from estimators.mass.ffrls import FFRLS, MFFRLS
+from estimators.mass.map_grade import MapGradeMFFRLS, MapOffsetMFFRLS
 from estimators.mass.offset import MFFRLSOffset
 from estimators.mass.rls_mf import RLSMultipleForgetting
 from estimators.mass.supervision import MassSupervision
 
-__all__ = ["FFRLS", "MFFRLS", "MFFRLSOffset", "MassSupervision", "RLSMultipleForgetting"]
+__all__ = ["FFRLS", "MFFRLS", "MFFRLSOffset", "MapGradeMFFRLS", "MapOffsetMFFRLS", "MassSupervision",
+           "RLSMultipleForgetting"]

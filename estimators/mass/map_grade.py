@@ -105,7 +105,8 @@ class MapGradeMFFRLS(MFFRLS):
         """The unfiltered y − m_rot v̇ and φ of the module docstring."""
         veh, speed_rate = self.vehicle_, features.speed_rate_mps2
         m_rot = rotating_mass(frame.gear_ratio, veh.final_drive, veh.driveline_efficiency, veh.wheel_radius_m,
-                              veh.engine_inertia_kgm2, veh.gearbox_inertia_kgm2, veh.wheel_inertia_kgm2, ~frame.shifting)
+                              veh.engine_inertia_kgm2, veh.gearbox_inertia_kgm2, veh.wheel_inertia_kgm2,
+                              ~frame.shifting)
         grade = np.where(np.isfinite(frame.map_grade_rad), frame.map_grade_rad, 0.0)
         force = features.regression_force_N - np.where(np.isfinite(m_rot), m_rot, 0.0) * speed_rate
         return force, speed_rate + GRAVITY * np.sin(grade) + features.rolling_accel_mps2 * np.cos(grade)

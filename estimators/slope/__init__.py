@@ -4,7 +4,8 @@ A filter is composed of a vehicle model (:mod:`~estimators.slope.models`), a
 filter algebra (:mod:`~estimators.slope.algebra`), a chi-square gate
 (:mod:`~estimators.slope.gate`) and a divergence monitor
 (:mod:`~estimators.slope.monitor`): :mod:`~estimators.slope.filters` for one
-model, :mod:`~estimators.slope.imm` for the interacting pair.
+model, :mod:`~estimators.slope.imm` for the interacting pair;
+:mod:`~estimators.slope.map_prior` adds a grade map as a prior to either.
 """
 
 from estimators.slope.algebra import CUBATURE, LINEARISED, METHODS, Algebra
@@ -12,6 +13,7 @@ from estimators.slope.filters import CKFDynamic, CKFKinematic, DynamicSlopeFilte
 from estimators.slope.gate import PAPER_GATE, ChiSquareGate
 from estimators.slope.gaussian import NOISE_BASES, PAPER_MEASUREMENT_NOISE, PAPER_PROCESS_NOISE, GaussianSlopeEstimator
 from estimators.slope.imm import IMMCKF, PAPER_TRANSITION
+from estimators.slope.map_prior import MAP_CORRELATION_M, MapCKFDynamic, MapCKFKinematic, MapIMMCKF
 from estimators.slope.models import PAPER_COMPENSATOR_WEIGHT, AccelerationLaw, DynamicModel, KinematicModel
 from estimators.slope.monitor import DEFAULT_RESET_AFTER_S, MAX_SLOPE_RAD, DivergenceMonitor
 
@@ -20,6 +22,7 @@ __all__ = [
     "DEFAULT_RESET_AFTER_S",
     "IMMCKF",
     "LINEARISED",
+    "MAP_CORRELATION_M",
     "MAX_SLOPE_RAD",
     "METHODS",
     "NOISE_BASES",
@@ -40,5 +43,8 @@ __all__ = [
     "EKFKinematic",
     "GaussianSlopeEstimator",
     "KinematicModel",
+    "MapCKFDynamic",
+    "MapCKFKinematic",
+    "MapIMMCKF",
     "SlopeFilter",
 ]

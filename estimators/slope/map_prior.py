@@ -16,7 +16,8 @@ independent ones.  With S = P_ββ + R_m and ν = β_m − β̂,
 
 .. math::
 
-    \\hat v \\mathrel{+}= \\frac{P_{v\\beta}}{S}\\nu, \\quad \\hat\\beta \\mathrel{+}= \\frac{P_{\\beta\\beta}}{S}\\nu, \\quad
+    \\hat v \\mathrel{+}= \\frac{P_{v\\beta}}{S}\\nu, \\quad
+    \\hat\\beta \\mathrel{+}= \\frac{P_{\\beta\\beta}}{S}\\nu, \\quad
     P \\mathrel{-}= \\frac{1}{S}\\begin{bmatrix}P_{v\\beta}^2 & P_{v\\beta}P_{\\beta\\beta} \\\\
                                           P_{v\\beta}P_{\\beta\\beta} & P_{\\beta\\beta}^2\\end{bmatrix},
 

@@ -23,7 +23,7 @@ def test_the_tuned_measurement_noise_is_its_derivation_to_six_digits():
 def test_tuned_covers_the_slope_filters_and_paper_every_built_in_kind_with_its_defaults():
     assert PRESETS["tuned"] == {**{kind: TUNED_SLOPE for kind in SLOPE_FILTER_KINDS}, "imm_ckf": TUNED_IMM}
     assert TUNED_IMM == {**TUNED_SLOPE, "transition": ((0.995, 0.005), (0.005, 0.995))}
-    assert set(PRESETS["paper"]) == set(REGISTRY)
+    assert set(PRESETS["paper"]) == set(REGISTRY)  # the map-aided kinds: estimators.presets.MAP_AIDED_PRESETS
     for kind, (cls, defaults) in REGISTRY.items():
         by_preset = create(kind, **preset_params(kind, "paper"))
         assert repr(by_preset) == repr(create(kind)) == repr(cls(**defaults))
