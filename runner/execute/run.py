@@ -22,6 +22,7 @@ from runner.experiment.schema import Experiment
 from runner.sim.loop import LoopOutcome, simulate
 from runner.truck.vehicle import nominal_vehicle
 from sumo_net.fleet import FleetEntry, read_fleet
+from runner.sim.grade_lookup import GradeMapLookup
 from sumo_net.scenario import Scenario
 from sumo_net.user_scenario import scenario_for
 
@@ -99,6 +100,7 @@ def _experiment_record(experiment: Experiment) -> dict:
         "faults": [dataclasses.asdict(f) for f in experiment.faults],
         "driver": dataclasses.asdict(experiment.driver),
         "sensors": dataclasses.asdict(experiment.sensors),
+        **({"estimation": dataclasses.asdict(experiment.estimation)} if experiment.estimation.grade_map else {}),
     }
 
 
@@ -149,6 +151,8 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
         remove_results(run_dir)  # an earlier run's: not this one's until it ends
         write_experiment(run_dir, _experiment_record(experiment))
         scenario = prepare_scenario(experiment, run_dir)
+        if experiment.estimation.grade_map:
+            GradeMapLookup.read(experiment.estimation.grade_map).check_edges(scenario.net_file)
     fleet = read_fleet(scenario.route_file)
     if not resume:
         write_trucks(run_dir, truck_table(fleet))

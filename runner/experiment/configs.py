@@ -1,4 +1,4 @@
-"""The flat tables of an experiment file: ``[run]`` and ``[scoring]``, and how a TOML table becomes one."""
+"""The flat tables of an experiment file ([run], [scoring], [estimation]) and how a TOML table becomes one."""
 
 from __future__ import annotations
 
@@ -98,6 +98,22 @@ class ScoringConfig:
                 raise ValueError(f"{name} = {getattr(self, name)!r} must be >= 0")
         if not 0 < self.converged_tolerance < 1:
             raise ValueError(f"converged_tolerance = {self.converged_tolerance!r} must be in (0, 1)")
+
+
+@dataclass(frozen=True)
+class EstimationConfig:
+    """What the estimators are given besides the sensors.
+
+    Attributes
+    ----------
+    grade_map : str
+        A ``grade_map.parquet`` (``massgrade gradmap``), relative to the
+        experiment file; its slope and std under each truck reach the
+        estimators as the frame's ``map_grade_rad`` and ``map_grade_std_rad``
+        (:mod:`runner.sim.grade_lookup`).  Empty: no map (those signals NaN).
+    """
+
+    grade_map: str = ""
 
 
 def config_from_table(cls: type, table: dict, source: str, where: str):

@@ -14,6 +14,7 @@ Layout of an experiment file (every table optional; see
     [sensors]                 # runner.truck.sensor_config.SensorConfig (preset = ... and overrides)
     [[faults]]                # runner.truck.faults.FaultSpec, one table per fault
     [[estimators]]            # estimators.bank.VariantSpec, one table per variant (runner.experiment.variants)
+    [estimation]              # EstimationConfig: grade_map = "grade_map.parquet" (a prior for map-aided kinds)
     [scoring]                 # ScoringConfig
 
 Every key is checked: an unknown key, a wrong type or an out-of-range value
@@ -38,7 +39,7 @@ from importlib import resources
 from pathlib import Path
 
 from estimators.bank import VariantSpec
-from runner.experiment.configs import RunConfig, ScoringConfig, config_from_table
+from runner.experiment.configs import EstimationConfig, RunConfig, ScoringConfig, config_from_table
 from runner.experiment.variants import expand_presets, parse_variants
 from runner.truck.driver import DriverExcitation
 from runner.truck.faults import FaultSpec, paper_faults
@@ -48,7 +49,8 @@ from sumo_net.spec import NetworkSpec
 from sumo_net.user_scenario import UserNetworkSpec
 
 #: Top-level keys of one experiment.
-TOP_KEYS = {"name", "seed", "run", "network", "fleet", "driver", "sensors", "faults", "estimators", "scoring"}
+TOP_KEYS = {"name", "seed", "run", "network", "fleet", "driver", "sensors", "faults", "estimators", "estimation",
+            "scoring"}
 #: The table of grid axes (expanded by :mod:`runner.experiment.grid`, not part of one experiment).
 GRID_TABLE = "grid"
 
@@ -76,6 +78,8 @@ class Experiment:
     sensors : SensorConfig
     faults : list of FaultSpec
     estimators : list of VariantSpec
+    estimation : EstimationConfig
+        ``grade_map`` resolved to an absolute path (checked to be a grade map).
     scoring : ScoringConfig
     source : str
         Where the experiment came from (file path or ``"<built-in default>"``).
@@ -96,6 +100,7 @@ class Experiment:
     sensors: SensorConfig
     faults: list[FaultSpec]
     estimators: list[VariantSpec]
+    estimation: EstimationConfig
     scoring: ScoringConfig
     source: str
     document: dict = field(repr=False)
@@ -133,6 +138,9 @@ class Experiment:
             "estimators": [v.settings() for v in self.estimators],
             "scoring": dataclasses.asdict(self.scoring),
         }
+        if self.estimation.grade_map:  # absent without a map: the hashes of earlier runs stay what they were
+            digest = hashlib.sha256(Path(self.estimation.grade_map).read_bytes()).hexdigest()
+            resolved["estimation"] = {"grade_map_sha256": digest}
         return hashlib.sha256(json.dumps(resolved, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -173,6 +181,21 @@ def _faults(doc: dict, source: str) -> list[FaultSpec]:
     if not isinstance(value, list):
         raise ExperimentError(f"{source}: faults = {value!r} must be 'paper' or an array of [[faults]] tables")
     return [FaultSpec.from_dict(t, f"{source}: [[faults]] #{i + 1}") for i, t in enumerate(value)]
+
+
+def _estimation(doc: dict, source: str, base: Path) -> EstimationConfig:
+    """``[estimation]``, its grade map resolved against ``base`` and read with every check."""
+    from analysis.gradmap import read_grade_map
+
+    config = config_from_table(EstimationConfig, _table(doc, "estimation", source), source, "[estimation]")
+    if not config.grade_map:
+        return config
+    path = (base / config.grade_map).resolve()
+    try:
+        read_grade_map(path)
+    except (FileNotFoundError, ValueError) as err:
+        raise ExperimentError(f"{source}: [estimation] grade_map = {config.grade_map!r}: {err}") from None
+    return dataclasses.replace(config, grade_map=str(path))
 
 
 def parse_experiment(doc: dict, source: str, base: Path) -> Experiment:
@@ -221,6 +244,7 @@ def parse_experiment(doc: dict, source: str, base: Path) -> Experiment:
             sensors=SensorConfig.from_dict(_table(doc, "sensors", source), f"{source}: [sensors]"),
             faults=_faults(doc, source),
             estimators=parse_variants(doc, source),
+            estimation=_estimation(doc, source, base),
             scoring=config_from_table(ScoringConfig, _table(doc, "scoring", source), source, "[scoring]"),
             source=source,
             document=doc,

@@ -30,7 +30,7 @@ from sumo_net.files import write_atomically
 #: Layout of the pickled loop state.  Raise it whenever that state changes so that an
 #: older loop cannot go on correctly (an attribute of the loop, its components or an
 #: estimator added, removed or changed in meaning).
-CHECKPOINT_VERSION = 3
+CHECKPOINT_VERSION = 4
 #: The header of a loop file, followed by the version and a newline.
 HEADER = b"massgrade checkpoint "
 

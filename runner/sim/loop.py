@@ -50,6 +50,7 @@ from runner.experiment.schema import Experiment
 from runner.sim.checkpoints import resume_loop, save_checkpoint
 from runner.sim.recorder import ChunkedRecorder
 from runner.sim.slots import SlotTable
+from runner.sim.grade_lookup import GradeMapLookup
 from runner.sim.step_record import record_values, recorded_columns
 from runner.sim.sumo_io import FleetReader, SumoTrouble, close_simulation, start_simulation
 from runner.truck.driver import DriverModel
@@ -209,7 +210,8 @@ class FleetLoop:
         self.turnaround_s = experiment.fleet.turnaround_s
         self.recorder = ChunkedRecorder(
             run_dir,
-            recorded_columns(self.components.bank, [spec.label for spec in faults.specs], cfg.sumo_energy),
+            recorded_columns(self.components.bank, [spec.label for spec in faults.specs], cfg.sumo_energy,
+                             bool(experiment.estimation.grade_map)),
             self.slots.capacity,
             self.step_s,
             cfg.record_every,
@@ -217,6 +219,9 @@ class FleetLoop:
             truck_ids,
             self.reader.edge_names,
         )
+        grade_map = experiment.estimation.grade_map
+        self.grade_map = GradeMapLookup.read(grade_map) if grade_map else None
+        self._half_length_m = np.zeros(self.slots.capacity)
         self._codes = np.zeros(self.slots.capacity, dtype=np.int32)
         self._trips = np.zeros(self.slots.capacity, dtype=np.int16)
         self._final_edge: dict[str, str] = {}
@@ -237,6 +242,7 @@ class FleetLoop:
         new = self.slots.admit(vehicle_ids, owners)
         self._codes[new] = [self._truck_code[v] for v in vehicle_ids]
         self._trips[new] = [self.fleet[v].trip for v in vehicle_ids]
+        self._half_length_m[new] = [self.fleet[v].truck.length_m / 2.0 for v in vehicle_ids]
         self._final_edge.update({v: vehicle.getRoute(v)[-1] for v in vehicle_ids})
         for vid in vehicle_ids:
             vehicle.setImperfection(vid, 0.0)  # see module docstring
@@ -289,6 +295,9 @@ class FleetLoop:
         self.reader.write_speed_bounds(cap, cap != c.speed_cap_sent_mps)
         np.copyto(c.speed_cap_sent_mps, cap, where=active)
         frame = c.sensors.read(t, dt, active, plant, lateral, reading.slope_rad, reading.position_m[:, 2])
+        if self.grade_map is not None:
+            frame.map_grade_rad, frame.map_grade_std_rad = self.grade_map.read_slopes(
+                active, reading.edge_code, self.reader.edge_names, reading.lane_pos_m, self._half_length_m)
         fault_flags = c.faults.apply(t, frame)
         estimates = c.bank.step(frame)
         self.truck_steps += len(self.slots)

@@ -1,0 +1,83 @@
+"""The grade map under each truck: ``[estimation] grade_map`` looked up at the trucks' positions every step.
+
+A grade map (:mod:`analysis.gradmap.gradmap_file`) holds per segment
+[p₀, p₁) of an edge a slope β_m and its stated std σ_m (deg).  A truck
+whose front is at lane position p on edge e, of length ℓ_truck, gets the
+segment of e holding its centre p − ℓ_truck / 2, clamped to e's first
+segment while the centre is still on the previous edge (the map is laid at
+truck centres, where SUMO's chord slope of the truck is measured):
+
+    map_grade_rad = radians(β_m),   map_grade_std_rad = radians(σ_m),
+
+NaN on an edge the map does not hold and beyond its last segment (a
+segment without passes is not in the map).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import sumolib
+
+from analysis.gradmap import read_grade_map
+
+
+class GradeMapLookup:
+    """Per edge the segment starts, ends and slopes of a grade map, for lookups by edge code and lane position.
+
+    Parameters
+    ----------
+    table : DataFrame
+        A checked grade map (:func:`analysis.gradmap.read_grade_map`).
+    source : str
+        Where it came from (for messages).
+    """
+
+    def __init__(self, table: pd.DataFrame, source: str):
+        self.source = source
+        self.edges_: dict[str, tuple[np.ndarray, ...]] = {
+            str(edge): (rows["segment_start_m"].to_numpy(float), rows["segment_end_m"].to_numpy(float),
+                        np.radians(rows["slope_deg"].to_numpy(float)),
+                        np.radians(rows["slope_std_deg"].to_numpy(float)))
+            for edge, rows in table.groupby("edge", sort=True)}
+        self.by_code_: list[tuple[np.ndarray, ...] | None] = []
+
+    @classmethod
+    def read(cls, path: str | Path) -> GradeMapLookup:
+        """The lookup of a grade map file (ValueError / FileNotFoundError naming the file and what is wrong)."""
+        return cls(read_grade_map(path), str(path))
+
+    def check_edges(self, net_file: str | Path) -> None:
+        """ValueError naming the map's edges the network of ``net_file`` lacks and some that it has."""
+        net_edges = {e.getID() for e in sumolib.net.readNet(str(net_file), withInternal=False).getEdges()}
+        missing = sorted(set(self.edges_) - net_edges)
+        if missing:
+            shown = ", ".join(missing[:5]) + (f" … ({len(missing)} in all)" if len(missing) > 5 else "")
+            raise ValueError(f"[estimation] grade_map = {self.source}: edge(s) {shown} not in the network {net_file}; "
+                             f"its edges: {', '.join(sorted(net_edges)[:8])} … ({len(net_edges)} in all)")
+
+    def _profile(self, code: int, edge_names: list[str]) -> tuple[np.ndarray, ...] | None:
+        while len(self.by_code_) < len(edge_names):  # the reader numbers edges as trucks reach them
+            self.by_code_.append(self.edges_.get(edge_names[len(self.by_code_)]))
+        return self.by_code_[code]
+
+    def read_slopes(self, active: np.ndarray, edge_code: np.ndarray, edge_names: list[str], lane_pos_m: np.ndarray,
+                    half_length_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``map_grade_rad`` and ``map_grade_std_rad`` of every slot (module docstring; NaN when inactive)."""
+        grade, std = np.full(len(active), np.nan), np.full(len(active), np.nan)
+        slots = np.flatnonzero(active)
+        codes = edge_code[slots]
+        for code in np.unique(codes):
+            profile = self._profile(int(code), edge_names)
+            if profile is None:
+                continue
+            starts, ends, slope, slope_std = profile
+            here = slots[codes == code]
+            centre = np.maximum(lane_pos_m[here] - half_length_m[here], starts[0])
+            j = np.clip(np.searchsorted(starts, centre, side="right") - 1, 0, len(starts) - 1)
+            inside = centre <= ends[j]
+            grade[here] = np.where(inside, slope[j], np.nan)
+            std[here] = np.where(inside, slope_std[j], np.nan)
+        return grade, std
