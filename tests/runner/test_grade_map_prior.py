@@ -60,7 +60,8 @@ def truth_map(run_dir: Path, path: Path, edges: list[str] | None = None) -> Path
     segments = segments[np.isfinite(segments["truth_slope_deg"])]
     table = pd.DataFrame({"edge": segments["edge"], "segment_start_m": segments["segment_start_m"],
                           "segment_end_m": segments["segment_end_m"], "slope_deg": segments["truth_slope_deg"],
-                          "slope_std_deg": 0.1, "passes": 1, "trucks": 1, "truth_slope_deg": segments["truth_slope_deg"]})
+                          "slope_std_deg": 0.1, "passes": 1, "trucks": 1,
+                          "truth_slope_deg": segments["truth_slope_deg"]})
     if edges is not None:
         table = pd.DataFrame({**{c: [table[c].iloc[0]] * len(edges) for c in table.columns}, "edge": edges})
     return write_grade_map(table.reset_index(drop=True), path)
