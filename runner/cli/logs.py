@@ -18,7 +18,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from analysis.rundir import load_summary, read_experiment
     from runner.execute.replay import replay_run
 
-    outcome = replay_run(Path(args.run_dir), _variants(args.estimators), args.out)
+    outcome = replay_run(Path(args.run_dir), _variants(args.estimators), args.out, args.grade_map)
     print(f"replayed {outcome.truck_steps} truck-steps in {outcome.wall_s:.1f} s "
           f"({outcome.truck_steps_per_s:,.0f} truck-steps/s) -> {outcome.out_dir}")
     summary = load_summary(outcome.out_dir)
@@ -50,6 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     replay.add_argument("run_dir")
     replay.add_argument("--estimators", help="TOML with [[estimators]] tables (default: the run's own variants)")
     replay.add_argument("--out", help="output run directory (default: RUN_DIR/replay-<hash of the variants>)")
+    replay.add_argument("--grade-map", metavar="PATH", help="a grade_map.parquet (massgrade gradmap) whose slope "
+                        "under each recorded truck the frames carry, for the map-aided kinds")
     replay.set_defaults(func=_cmd_replay)
 
     estimate = sub.add_parser("estimate", help="run the estimators on one vehicle's recorded log")

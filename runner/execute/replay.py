@@ -58,11 +58,13 @@ from analysis.rundir import (
     vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record, write_summary,
 )
 from estimators.bank import TRUE_MASS, VariantSpec, validate_variants
-from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
+from estimators.frame import FLAGS, MAP_SIGNALS, SIGNALS, VEHICLE_FIELDS
 from estimators.registry import estimator_class
-from sumo_net.fleet import trip_vehicle_id
 from runner.logs.frames import FrameStepper, LogError
+from runner.sim.grade_lookup import GradeMapLookup
 from sumo_net.files import write_atomically
+from sumo_net.fleet import read_fleet, trip_vehicle_id
+from sumo_net.scenario import Scenario
 
 
 def variants_key(variants: list[VariantSpec]) -> str:
@@ -162,16 +164,49 @@ def _start_out_dir(run_dir: Path, out_dir: Path, record: dict) -> None:
     write_manifest(out_dir, "running", [], 0, None, 1, record["run"]["step_s"])
 
 
+@dataclass(frozen=True)
+class _ReplayMap:
+    """A grade map for a replay: its lookup and half the length of each trip's truck, by trip code, m."""
+
+    lookup: GradeMapLookup
+    half_length_m: np.ndarray
+
+    def signals(self, table: pa.Table, trip_codes: np.ndarray) -> dict[str, np.ndarray]:
+        """``map_grade_rad`` and ``map_grade_std_rad`` of a chunk's rows (:mod:`runner.sim.grade_lookup`)."""
+        edges = table["edge"].combine_chunks()
+        if not pa.types.is_dictionary(edges.type):
+            edges = edges.dictionary_encode()
+        grade, std = self.lookup.rows_slopes(edges.indices.to_numpy(zero_copy_only=False), edges.dictionary.to_pylist(),
+                                             table["lane_pos_m"].to_numpy(), self.half_length_m[trip_codes])
+        return {"map_grade_rad": grade, "map_grade_std_rad": std}
+
+
+def _replay_map(run_dir: Path, grade_map: str | Path, trucks) -> _ReplayMap:
+    """The grade map checked against the run's network, with the trucks' half lengths by trip code."""
+    lookup = GradeMapLookup.read(grade_map)
+    scenario = Scenario.from_dir(run_dir / SCENARIO_DIR)
+    lookup.check_edges(scenario.net_file)
+    fleet = read_fleet(scenario.route_file)
+    return _ReplayMap(lookup, np.array([fleet[str(v)].truck.length_m / 2.0 for v in trucks["vehicle_id"]]))
+
+
 def _replay_chunk(table: pa.Table, stepper: FrameStepper, code_of: dict[str, int], step_s: float,
-                  checked: list[str], recorded_names: set[str]) -> tuple[pa.Table, set[str]]:
+                  checked: list[str], recorded_names: set[str],
+                  grade_map: _ReplayMap | None = None) -> tuple[pa.Table, set[str]]:
     """One recorded chunk with its estimates replaced by the replayed ones; the checked columns that differ.
 
-    An output the recording lacks (recorded by older code) differs too.
+    An output the recording lacks (recorded by older code) differs too.  With ``grade_map`` the frames get its
+    signals, which replace any recorded ``sensor.map_grade_*`` columns.
     """
     signals = {name: table[sensor_column(name)].to_numpy() for name in SIGNALS + FLAGS
                if sensor_column(name) in table.column_names}  # an older recording lacks the optional signals
-    estimates = stepper.step_rows(table["t_s"].to_numpy(), step_s, table["slot"].to_numpy(),
-                                  _trip_codes(table, code_of), signals)
+    trip_codes = _trip_codes(table, code_of)
+    if grade_map is not None:
+        signals.update(grade_map.signals(table, trip_codes))
+        table = table.drop_columns([sensor_column(n) for n in MAP_SIGNALS if sensor_column(n) in table.column_names])
+        for name in MAP_SIGNALS:
+            table = table.append_column(sensor_column(name), pa.array(signals[name]))
+    estimates = stepper.step_rows(table["t_s"].to_numpy(), step_s, table["slot"].to_numpy(), trip_codes, signals)
     differing = {column for column, values in estimates.items() if estimate_variant(column) in checked and (
         column not in table.column_names or not np.array_equal(values, table[column].to_numpy(), equal_nan=True))}
     replayed = table.select([c for c in table.column_names if estimate_variant(c) not in recorded_names])
@@ -181,7 +216,7 @@ def _replay_chunk(table: pa.Table, stepper: FrameStepper, code_of: dict[str, int
 
 
 def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
-               out_dir: str | Path | None = None) -> ReplayOutcome:
+               out_dir: str | Path | None = None, grade_map: str | Path | None = None) -> ReplayOutcome:
     """Re-run estimator variants on a recorded run's sensor frames into a run-shaped directory.
 
     Parameters
@@ -191,7 +226,13 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
     variants : list of VariantSpec, optional
         Variants to run (validated); default the run's own.
     out_dir : path, optional
-        Where to write (module docstring); default :func:`default_out_dir`.
+        Where to write (module docstring); default :func:`default_out_dir`
+        (with ``grade_map``: ``RUN_DIR/replay-<key>``, the key of the variants and the map).
+    grade_map : path, optional
+        A ``grade_map.parquet`` whose slope under each recorded truck position
+        the frames carry (as ``[estimation] grade_map`` does in a run); it
+        enters the replay's key with its SHA-256, and no variant is checked
+        against the recording (the recorded frames had another map or none).
 
     Raises
     ------
@@ -210,14 +251,20 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
     if variants is None:  # the run's own: their kinds must resolve here too (plugins from this directory)
         validate_variants(recorded, f"{run_dir / EXPERIMENT_FILE}: estimators")
     variants = list(variants) if variants is not None else recorded
-    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(run_dir, variants)
+    key = variants_key(variants)
+    trucks = read_trucks(run_dir)
+    replay_map = _replay_map(run_dir, grade_map, trucks) if grade_map is not None else None
+    if replay_map is not None:
+        digest = hashlib.sha256(Path(grade_map).read_bytes()).hexdigest()
+        key = hashlib.sha256(f"{key} {digest}".encode()).hexdigest()[:10]
+    out_dir = Path(out_dir) if out_dir is not None else run_dir / replay_dir_name(key)
     if out_dir.resolve() == run_dir.resolve():
         raise LogError(f"--out {out_dir}: is the run directory being replayed; give another directory")
-    key = variants_key(variants)
     run_id = f"{meta['run_id']}-replay-{key}"
-    stepper, code_of = _stepper(meta, read_trucks(run_dir), variants)
-    checked = checked_variants(variants, recorded)
-    source = {"run_dir": str(run_dir), "run_id": meta["run_id"], "variants_key": key}
+    stepper, code_of = _stepper(meta, trucks, variants)
+    checked = checked_variants(variants, recorded) if replay_map is None else []
+    source = {"run_dir": str(run_dir), "run_id": meta["run_id"], "variants_key": key,
+              **({"grade_map": str(Path(grade_map).resolve())} if replay_map is not None else {})}
     step_s = meta["run"]["step_s"]
     _start_out_dir(run_dir, out_dir, {**meta, "run_id": run_id, "replay": source,
                                       "estimators": [dataclasses.asdict(v.resolved()) for v in variants]})
@@ -226,7 +273,8 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
     written, rows, last_t, differing = [], 0, None, set()
     for path in chunk_paths(run_dir):
         table = pq.read_table(path)
-        replayed, differ = _replay_chunk(table, stepper, code_of, step_s, checked, {v.name for v in recorded})
+        replayed, differ = _replay_chunk(table, stepper, code_of, step_s, checked, {v.name for v in recorded},
+                                         replay_map)
         written.append(write_chunk(out_dir, chunk_index(path.name), replayed))
         differing |= differ
         rows += table.num_rows

@@ -65,19 +65,34 @@ class GradeMapLookup:
 
     def read_slopes(self, active: np.ndarray, edge_code: np.ndarray, edge_names: list[str], lane_pos_m: np.ndarray,
                     half_length_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``map_grade_rad`` and ``map_grade_std_rad`` of every slot (module docstring; NaN when inactive)."""
-        grade, std = np.full(len(active), np.nan), np.full(len(active), np.nan)
+        """``map_grade_rad`` and ``map_grade_std_rad`` of every slot (module docstring; NaN when inactive).
+
+        ``edge_names`` grows only at its end (the fleet reader's edge codes), so profiles are cached by code.
+        """
         slots = np.flatnonzero(active)
-        codes = edge_code[slots]
-        for code in np.unique(codes):
-            profile = self._profile(int(code), edge_names)
-            if profile is None:
-                continue
-            starts, ends, slope, slope_std = profile
-            here = slots[codes == code]
-            centre = np.maximum(lane_pos_m[here] - half_length_m[here], starts[0])
-            j = np.clip(np.searchsorted(starts, centre, side="right") - 1, 0, len(starts) - 1)
-            inside = centre <= ends[j]
-            grade[here] = np.where(inside, slope[j], np.nan)
-            std[here] = np.where(inside, slope_std[j], np.nan)
-        return grade, std
+        profiles = [self._profile(int(code), edge_names) for code in range(int(edge_code[slots].max(initial=-1)) + 1)]
+        return _slopes_at(len(active), slots, edge_code[slots], profiles, lane_pos_m, half_length_m)
+
+    def rows_slopes(self, edge_code: np.ndarray, edge_names: list[str], lane_pos_m: np.ndarray,
+                    half_length_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The same for recorded rows: their edges as codes into ``edge_names`` (a chunk's dictionary)."""
+        profiles = [self.edges_.get(str(name)) for name in edge_names]
+        return _slopes_at(len(edge_code), np.arange(len(edge_code)), edge_code, profiles, lane_pos_m, half_length_m)
+
+
+def _slopes_at(n: int, rows: np.ndarray, codes: np.ndarray, profiles: list, lane_pos_m: np.ndarray,
+               half_length_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Slope and std (rad) of ``rows`` of n on the edge profiles by code; NaN elsewhere (module docstring)."""
+    grade, std = np.full(n, np.nan), np.full(n, np.nan)
+    for code in np.unique(codes):
+        profile = profiles[int(code)]
+        if profile is None:
+            continue
+        starts, ends, slope, slope_std = profile
+        here = rows[codes == code]
+        centre = np.maximum(lane_pos_m[here] - half_length_m[here], starts[0])
+        j = np.clip(np.searchsorted(starts, centre, side="right") - 1, 0, len(starts) - 1)
+        inside = centre <= ends[j]
+        grade[here] = np.where(inside, slope[j], np.nan)
+        std[here] = np.where(inside, slope_std[j], np.nan)
+    return grade, std

@@ -109,6 +109,39 @@ def test_the_map_aided_filter_follows_the_map(runs):
     assert rmse["mapped"] < 0.5 * rmse["plain"]
 
 
+REPLAYED = """[[estimators]]
+name = "imm_with_map"
+kind = "imm_ckf_map"
+preset = "tuned"
+mass_source = "true"
+[[estimators]]
+name = "mass_with_map"
+kind = "mffrls_map_grade"
+"""
+
+
+def test_a_replay_with_the_map_equals_the_run_with_it_and_pairs_in_compare(runs, tmp_path, capsys):
+    """Estimators do not steer SUMO: the run without the map replayed with it gives the mapped run's estimates
+    bit for bit, and ``massgrade compare`` pairs it with the run truck by truck."""
+    plain, mapped, grade_map = runs
+    estimators = tmp_path / "replayed.toml"
+    estimators.write_text(REPLAYED)
+    out = tmp_path / "replay"
+    assert main(["replay", str(plain), "--estimators", str(estimators), "--grade-map", str(grade_map),
+                 "--out", str(out)]) == 0
+    replayed = read_steps(out, ["imm_with_map.slope_rad", "mass_with_map.mass_kg", "sensor.map_grade_rad"])
+    recorded = read_steps(mapped, ["imm.slope_rad", "mass_map.mass_kg", "sensor.map_grade_rad"])
+    assert len(replayed) == len(recorded) > 1000
+    np.testing.assert_array_equal(replayed["sensor.map_grade_rad"], recorded["sensor.map_grade_rad"])
+    np.testing.assert_array_equal(replayed["imm_with_map.slope_rad"], recorded["imm.slope_rad"])
+    np.testing.assert_array_equal(replayed["mass_with_map.mass_kg"], recorded["mass_map.mass_kg"])
+    capsys.readouterr()
+    assert main(["compare", str(plain), str(out), "--estimator", "imm", "imm_with_map", "--quantity", "slope",
+                 "--out", str(tmp_path / "compare")]) == 0
+    text = capsys.readouterr().out
+    assert "imm_with_map" in text and "3 trucks" in text.replace("trips", "trucks")
+
+
 def test_a_missing_map_file_is_refused_in_one_line(tmp_path, capsys):
     experiment = write_experiment(tmp_path, "missing", '[estimation]\ngrade_map = "nowhere.parquet"')
     assert main(["run", str(experiment), "--out", str(tmp_path / "out"), "--quiet"]) == 2
