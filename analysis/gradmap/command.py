@@ -84,8 +84,9 @@ def choose_estimator(run_dirs: list[Path], requested: str | None) -> str:
     for run_dir in run_dirs:
         found = slope_variants(run_dir)
         if not found:
+            recorded = ", ".join(estimate_columns(step_columns(run_dir))) or "none"
             raise ValueError(f"{run_dir}: records no slope estimates with a variance (<estimator>.slope_rad and "
-                             f".slope_var_rad2); its estimators: {', '.join(estimate_columns(step_columns(run_dir))) or 'none'}")
+                             f".slope_var_rad2); its estimators: {recorded}")
         if requested is not None and requested not in found:
             raise ValueError(f"{run_dir}: unknown estimator {requested!r} (--estimator); its slope estimators: "
                              f"{', '.join(found)}")
@@ -97,7 +98,8 @@ def choose_estimator(run_dirs: list[Path], requested: str | None) -> str:
     if not (run_dirs[0] / SUMMARY_FILE).is_file():
         return chosen[0]
     summary = load_summary(run_dirs[0])
-    rmse = summary[(summary["quantity"] == "slope") & summary["estimator"].isin(chosen)].groupby("estimator")["rmse"].mean()
+    slope = summary[(summary["quantity"] == "slope") & summary["estimator"].isin(chosen)]
+    rmse = slope.groupby("estimator")["rmse"].mean()
     return str(rmse.idxmin()) if len(rmse) else chosen[0]
 
 
@@ -127,7 +129,8 @@ def _check_runs(run_dirs: list[Path]) -> None:
 def map_table(fused: FusedMap, network: RoadNetwork) -> pd.DataFrame:
     """The ``grade_map.parquet`` table of a fused map (:data:`GRADE_MAP_COLUMNS`), in the network's segment order."""
     seg = network.segments.iloc[fused.segments["segment_row"].to_numpy()].reset_index(drop=True)
-    return pd.DataFrame({"edge": seg["edge"], "segment_start_m": seg["segment_start_m"], "segment_end_m": seg["segment_end_m"],
+    return pd.DataFrame({"edge": seg["edge"], "segment_start_m": seg["segment_start_m"],
+                         "segment_end_m": seg["segment_end_m"],
                          "slope_deg": np.degrees(fused.segments["slope_rad"].to_numpy()),
                          "slope_std_deg": np.degrees(fused.segments["slope_std_rad"].to_numpy()),
                          "passes": fused.segments["passes"].to_numpy().astype(np.int64),
@@ -135,7 +138,8 @@ def map_table(fused: FusedMap, network: RoadNetwork) -> pd.DataFrame:
                          "truth_slope_deg": seg["truth_slope_deg"]})[list(GRADE_MAP_COLUMNS)]
 
 
-def learned_accuracy(network: RoadNetwork, fused: FusedMap, net_slope_rad: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame]:
+def learned_accuracy(network: RoadNetwork, fused: FusedMap,
+                     net_slope_rad: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``learned_net.csv`` (per mapped segment) and ``learned_net_accuracy.csv`` (per route class, RMSE in deg)."""
     rows = fused.segments["segment_row"].to_numpy()
     seg = network.segments.iloc[rows]
@@ -154,7 +158,8 @@ def learned_accuracy(network: RoadNetwork, fused: FusedMap, net_slope_rad: np.nd
     return table, summary
 
 
-def _write_learned_net(scenario: Scenario, network: RoadNetwork, fused: FusedMap, out: Path) -> tuple[list[Path], pd.DataFrame]:
+def _write_learned_net(scenario: Scenario, network: RoadNetwork, fused: FusedMap,
+                       out: Path) -> tuple[list[Path], pd.DataFrame]:
     slope = np.full(len(network.segments), np.nan)
     slope[fused.segments["segment_row"].to_numpy()] = fused.segments["slope_rad"].to_numpy()
     files = list(build_learned_net(scenario.net_file, network, slope, out, NET_STEM))
@@ -162,12 +167,13 @@ def _write_learned_net(scenario: Scenario, network: RoadNetwork, fused: FusedMap
     shutil.copyfile(scenario.route_file, route_file)
     files += [route_file, write_sumocfg(out / f"{NET_STEM}.sumocfg", files[2], route_file, 1)]
     table, summary = learned_accuracy(network, fused, net_segment_slopes(files[2], network))
-    files += [write_csv_atomic(table, out / "learned_net.csv"), write_csv_atomic(summary, out / "learned_net_accuracy.csv")]
+    files += [write_csv_atomic(table, out / "learned_net.csv"),
+              write_csv_atomic(summary, out / "learned_net_accuracy.csv")]
     return files, summary
 
 
 def run_gradmap(run_dirs: list[str | Path], estimator: str | None = None, segment_m: float = SEGMENT_M,
-                out_dir: str | Path | None = None, settings: FusionSettings = FusionSettings()) -> GradeMapResult:
+                out_dir: str | Path | None = None, settings: FusionSettings | None = None) -> GradeMapResult:
     """What ``massgrade gradmap`` does (module docstring).
 
     Raises
@@ -184,19 +190,23 @@ def run_gradmap(run_dirs: list[str | Path], estimator: str | None = None, segmen
     _check_runs(runs)
     name = choose_estimator(runs, estimator)
     scenario = _scenario(runs)
-    network = RoadNetwork.read(scenario.net_file, scenario.truth_csv, scenario.edges_csv, scenario.geometry_csv, segment_m)
+    settings = settings if settings is not None else FusionSettings()
+    network = RoadNetwork.read(scenario.net_file, scenario.truth_csv, scenario.edges_csv, scenario.geometry_csv,
+                               segment_m)
     parts = []
     for run in runs:
         meta = read_experiment(run)
         spec = next(e for e in meta["estimators"] if e["name"] == name)
-        parts.append(run_observations(run, network, SlopeVariant(name, grade_process_noise(spec, meta["run"]["step_s"]))))
+        variant = SlopeVariant(name, grade_process_noise(spec, meta["run"]["step_s"]))
+        parts.append(run_observations(run, network, variant))
     observations = pd.concat(parts, ignore_index=True)
     fused = fuse(observations, network, settings)
     out = Path(out_dir) if out_dir is not None else Path(run_dirs[0]) / "gradmap"
     out.mkdir(parents=True, exist_ok=True)
     table = map_table(fused, network)
     biases = fused.biases.assign(bias_deg=np.degrees(fused.biases["bias_rad"]),
-                                 bias_std_deg=np.degrees(fused.biases["bias_std_rad"]))[["trip", "bias_deg", "bias_std_deg", "passes"]]
+                                 bias_std_deg=np.degrees(fused.biases["bias_std_rad"]))
+    biases = biases[["trip", "bias_deg", "bias_std_deg", "passes"]]
     curve = accuracy_against_passes(observations, network, fused, settings)
     files = [write_grade_map(table, out / "grade_map.parquet"), write_csv_atomic(biases, out / "biases.csv"),
              write_csv_atomic(curve, out / "passes.csv")]

@@ -52,7 +52,7 @@ def bootstrap_rmse(errors: np.ndarray, resamples: int, rng: np.random.Generator)
 
 
 def _class_rows(fused: FusedMap, network: RoadNetwork, n: int) -> pd.DataFrame:
-    """Per fused segment with ≥ n passes: route_class (one row per class, and one ``all``), error and stated std, deg."""
+    """Per fused segment with ≥ n passes: route_class (a row per class, and one ``all``), error and stated std, deg."""
     table = fused.segments[fused.segments["passes"] >= n].merge(
         network.segments[["edge", "truth_slope_deg"]], left_on="segment_row", right_index=True)
     table = table[np.isfinite(table["truth_slope_deg"])]
@@ -82,7 +82,7 @@ def accuracy_against_passes(observations: pd.DataFrame, network: RoadNetwork, fu
 
 
 def plot_curve(curve: pd.DataFrame, goal_deg: float, title: str, path) -> None:
-    """``passes.png``: RMSE against passes (log axes), one line and band per route class (not ``all``), the goal dashed."""
+    """``passes.png``: RMSE against passes (log axes), a line and band per route class (not ``all``), goal dashed."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -177,7 +177,8 @@ def write_grade_edgedata(grade_map: pd.DataFrame, path: Path, interval_id: str) 
     table = table.assign(ws=table["slope_deg"] * table["length_m"], wsd=table["slope_std_deg"] * table["length_m"],
                          wt=table["truth_slope_deg"] * table["length_m"])
     per_edge = table.groupby("edge", sort=False).agg(length=("length_m", "sum"), ws=("ws", "sum"), wsd=("wsd", "sum"),
-                                                     wt=("wt", "sum"), passes=("passes", "max"), trucks=("trucks", "max"))
+                                                     wt=("wt", "sum"), passes=("passes", "max"),
+                                                     trucks=("trucks", "max"))
     out = pd.DataFrame({"edge_id": per_edge.index, "n_samples": per_edge["passes"].to_numpy(),
                         "n_trucks": per_edge["trucks"].to_numpy(),
                         "gradmap.slope_deg": (per_edge["ws"] / per_edge["length"]).to_numpy(),

@@ -22,7 +22,8 @@ measurement one equation
     z_{to(e)} - z_{from(e)} = \\sum_{s \\in e} \\ell_s\\, m_s \\; \\pm \\; \\sigma_c
 
 (ℓ_s the segment length along the lane; sin m ≈ m, an error below 0.2 % at an
-8 % grade), with a weak prior z_n ~ N(0, (1 km)²) that only fixes their datum.  On a loop this determines the trips' mean bias from the data: a
+8 % grade), with a weak prior z_n ~ N(0, (1 km)²) that only fixes their datum.
+On a loop this determines the trips' mean bias from the data: a
 common offset c of the slopes would lift the loop's end c·ℓ_loop above its
 start.
 
@@ -110,7 +111,8 @@ class _Unknowns:
         seen = segs.groupby("edge", sort=False).size()
         closed = seen.index[seen.to_numpy() == counts.reindex(seen.index).to_numpy()]
         self.closed_edges = network.edges.loc[closed]
-        self.nodes = np.unique(np.concatenate([self.closed_edges["from_node"], self.closed_edges["to_node"]]).astype(str))
+        ends = np.concatenate([self.closed_edges["from_node"], self.closed_edges["to_node"]])
+        self.nodes = np.unique(ends.astype(str))
         self.n_m, self.n_b, self.n_z = len(self.segment_rows), len(self.trips), len(self.nodes)
         self.size = self.n_m + self.n_b + self.n_z
 
@@ -135,7 +137,8 @@ def _normal_equations(index: _Unknowns, y: np.ndarray, network: RoadNetwork, set
     segment_of = {row: k for k, row in enumerate(index.segment_rows)}
     rows_of_edge = network.segments.groupby("edge", sort=False).indices
     lengths = network.segments["length_m"].to_numpy()
-    for edge, start, end in zip(index.closed_edges["edge"], index.closed_edges["from_node"], index.closed_edges["to_node"]):
+    closed = index.closed_edges
+    for edge, start, end in zip(closed["edge"], closed["from_node"], closed["to_node"]):
         rows = rows_of_edge[edge]
         unknowns = np.array([*(segment_of[row] for row in rows), node_of[str(end)], node_of[str(start)]])
         a = np.concatenate([-lengths[rows], [1.0, -1.0]])
@@ -185,8 +188,9 @@ def fuse(observations: pd.DataFrame, network: RoadNetwork, settings: FusionSetti
     u, cov = _solve(*_normal_equations(index, y, network, settings, noise_var, bias_var), np.arange(index.size))
     std = np.sqrt(cov)
     grouped = observations.groupby(index.seg)
-    segments = pd.DataFrame({"segment_row": index.segment_rows, "slope_rad": u[:index.n_m], "slope_std_rad": std[:index.n_m],
-                             "passes": grouped["pass"].nunique().to_numpy(), "trucks": grouped["truck"].nunique().to_numpy()})
+    segments = pd.DataFrame({"segment_row": index.segment_rows, "slope_rad": u[:index.n_m],
+                             "slope_std_rad": std[:index.n_m], "passes": grouped["pass"].nunique().to_numpy(),
+                             "trucks": grouped["truck"].nunique().to_numpy()})
     biases = pd.DataFrame({"trip": index.trips, "bias_rad": u[b], "bias_std_rad": std[b],
                            "passes": observations.groupby(index.trip)["pass"].nunique().to_numpy()})
     return FusedMap(segments, biases, float(np.sqrt(noise_var)), float(np.sqrt(bias_var)))

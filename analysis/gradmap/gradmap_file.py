@@ -56,7 +56,8 @@ def read_grade_map(path: str | Path) -> pd.DataFrame:
         raise ValueError(f"{path}: grade map column(s) {', '.join(missing)} missing; the file has: "
                          f"{', '.join(map(str, table.columns))}")
     table = table.astype({"edge": str})
-    checks = (("slope_deg", np.isfinite(table["slope_deg"]) & (table["slope_deg"].abs() < 45), "a slope in (−45, 45) deg"),
+    slope_ok = np.isfinite(table["slope_deg"]) & (table["slope_deg"].abs() < 45)
+    checks = (("slope_deg", slope_ok, "a slope in (−45, 45) deg"),
               ("slope_std_deg", table["slope_std_deg"] > 0, "a std > 0 deg"),
               ("segment_end_m", table["segment_end_m"] > table["segment_start_m"], "> segment_start_m"))
     for column, ok, expected in checks:

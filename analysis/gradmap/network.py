@@ -40,7 +40,7 @@ def check_segment_length(segment_m: float) -> float:
 
 def segment_bounds(length_m: float, segment_m: float) -> np.ndarray:
     """The n + 1 boundaries of an edge's segments, m (module docstring)."""
-    n = max(1, int(round(length_m / segment_m)))
+    n = max(1, round(length_m / segment_m))
     return np.append(np.arange(n) * segment_m, length_m)
 
 

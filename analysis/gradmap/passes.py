@@ -30,6 +30,7 @@ per trip and constant over it (:mod:`analysis.gradmap.fusion`).
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,10 +77,8 @@ def grade_process_noise(spec: dict, step_s: float) -> float:
     from estimators.registry import resolve
 
     params = dict(spec.get("params") or {})
-    try:
+    with contextlib.suppress(ValueError):  # a kind that does not load here: its given params only
         params = {**resolve(spec["kind"]).hyperparameters(), **params}
-    except ValueError:
-        pass
     noise = params.get("process_noise")
     if noise is None:
         return DEFAULT_GRADE_NOISE
@@ -167,7 +166,8 @@ def group_observations(steps: pd.DataFrame, network: RoadNetwork, variant: Slope
     coverage = sums["w"].to_numpy() / network.segments["length_m"].to_numpy()[sums["segment_row"].to_numpy()]
     return pd.DataFrame({"trip": sums["trip"].to_numpy(), "pass": sums["pass"].to_numpy(),
                          "segment_row": sums["segment_row"].to_numpy(), "t_s": (sums["wt"] / sums["w"]).to_numpy(),
-                         "slope_rad": (sums["wy"] / sums["w"]).to_numpy(), "var_rad2": (sums["wv"] / sums["w"]).to_numpy(),
+                         "slope_rad": (sums["wy"] / sums["w"]).to_numpy(),
+                         "var_rad2": (sums["wv"] / sums["w"]).to_numpy(),
                          "coverage": coverage})[coverage >= MIN_COVERAGE].reset_index(drop=True)
 
 
