@@ -12,8 +12,8 @@
 
 from analysis.gradmap.command import GradeMapResult, format_result, run_gradmap
 from analysis.gradmap.fusion import FusedMap, FusionSettings, fuse
-from analysis.gradmap.gradmap_file import GRADE_MAP_COLUMNS, read_grade_map, write_grade_map
+from analysis.gradmap.gradmap_file import GRADE_MAP_COLUMNS, SPREAD_COLUMN, read_grade_map, write_grade_map
 from analysis.gradmap.network import SEGMENT_M, RoadNetwork
 
-__all__ = ["GRADE_MAP_COLUMNS", "SEGMENT_M", "FusedMap", "FusionSettings", "GradeMapResult", "RoadNetwork",
-           "format_result", "fuse", "read_grade_map", "run_gradmap", "write_grade_map"]
+__all__ = ["GRADE_MAP_COLUMNS", "SEGMENT_M", "SPREAD_COLUMN", "FusedMap", "FusionSettings", "GradeMapResult",
+           "RoadNetwork", "format_result", "fuse", "read_grade_map", "run_gradmap", "write_grade_map"]

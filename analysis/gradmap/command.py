@@ -2,8 +2,8 @@
 
 Into ``out_dir`` (default ``RUN_DIR/gradmap/`` of the first run) :func:`run_gradmap` writes
 
-* ``grade_map.parquet`` — :data:`GRADE_MAP_COLUMNS`, one row per segment with a
-  measurement (:mod:`analysis.gradmap.fusion`);
+* ``grade_map.parquet`` — :data:`~analysis.gradmap.gradmap_file.GRADE_MAP_COLUMNS` and
+  ``slope_spread_deg``, one row per segment with a measurement (:mod:`analysis.gradmap.fusion`);
 * ``biases.csv`` — the fused bias of every trip (deg) and its passes;
 * ``passes.csv``, ``passes.png`` — the accuracy against the number of passes
   per route class (:mod:`analysis.gradmap.curve`);
@@ -33,7 +33,7 @@ import pandas as pd
 from analysis.gradmap.curve import ALL_CLASSES, accuracy_against_passes, plot_curve
 from analysis.gradmap.export import build_learned_net, net_segment_slopes, write_grade_edgedata
 from analysis.gradmap.fusion import FusedMap, FusionSettings, fuse
-from analysis.gradmap.gradmap_file import GRADE_MAP_COLUMNS, write_grade_map
+from analysis.gradmap.gradmap_file import SPREAD_COLUMN, write_grade_map
 from analysis.gradmap.network import SEGMENT_M, RoadNetwork, check_segment_length
 from analysis.gradmap.passes import SlopeVariant, grade_process_noise, run_observations
 from analysis.rundir import (
@@ -127,7 +127,8 @@ def _check_runs(run_dirs: list[Path]) -> None:
 
 
 def map_table(fused: FusedMap, network: RoadNetwork) -> pd.DataFrame:
-    """The ``grade_map.parquet`` table of a fused map (:data:`GRADE_MAP_COLUMNS`), in the network's segment order."""
+    """The ``grade_map.parquet`` table of a fused map (:data:`~analysis.gradmap.gradmap_file.GRADE_MAP_COLUMNS`
+    and the spread), in the network's segment order."""
     seg = network.segments.iloc[fused.segments["segment_row"].to_numpy()].reset_index(drop=True)
     return pd.DataFrame({"edge": seg["edge"], "segment_start_m": seg["segment_start_m"],
                          "segment_end_m": seg["segment_end_m"],
@@ -135,7 +136,8 @@ def map_table(fused: FusedMap, network: RoadNetwork) -> pd.DataFrame:
                          "slope_std_deg": np.degrees(fused.segments["slope_std_rad"].to_numpy()),
                          "passes": fused.segments["passes"].to_numpy().astype(np.int64),
                          "trucks": fused.segments["trucks"].to_numpy().astype(np.int64),
-                         "truth_slope_deg": seg["truth_slope_deg"]})[list(GRADE_MAP_COLUMNS)]
+                         "truth_slope_deg": seg["truth_slope_deg"],
+                         SPREAD_COLUMN: np.degrees(fused.segments["spread_rad"].to_numpy())})
 
 
 def learned_accuracy(network: RoadNetwork, fused: FusedMap,

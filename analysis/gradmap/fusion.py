@@ -87,7 +87,9 @@ class FusedMap:
     ----------
     segments : DataFrame
         One row per segment with a measurement: segment_row (row of
-        :attr:`RoadNetwork.segments`), slope_rad, slope_std_rad, passes, trucks.
+        :attr:`RoadNetwork.segments`), slope_rad, slope_std_rad, passes, trucks,
+        spread_rad (the root mean over its passes of their within-segment
+        spread s²_pj, :mod:`analysis.gradmap.passes`; 0 without that column).
     biases : DataFrame
         One row per trip: trip, bias_rad, bias_std_rad, passes.
     noise_std_rad, bias_std_rad : float
@@ -190,7 +192,9 @@ def fuse(observations: pd.DataFrame, network: RoadNetwork, settings: FusionSetti
     grouped = observations.groupby(index.seg)
     segments = pd.DataFrame({"segment_row": index.segment_rows, "slope_rad": u[:index.n_m],
                              "slope_std_rad": std[:index.n_m], "passes": grouped["pass"].nunique().to_numpy(),
-                             "trucks": grouped["truck"].nunique().to_numpy()})
+                             "trucks": grouped["truck"].nunique().to_numpy(),
+                             "spread_rad": np.sqrt(grouped["spread_rad2"].mean().to_numpy()
+                                                   if "spread_rad2" in observations else np.zeros(index.n_m))})
     biases = pd.DataFrame({"trip": index.trips, "bias_rad": u[b], "bias_std_rad": std[b],
                            "passes": observations.groupby(index.trip)["pass"].nunique().to_numpy()})
     return FusedMap(segments, biases, float(np.sqrt(noise_var)), float(np.sqrt(bias_var)))

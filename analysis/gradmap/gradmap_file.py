@@ -10,6 +10,10 @@ passes                 passes fused into it
 trucks                 distinct trucks among them
 truth_slope_deg        the designed slope's mean over the segment, deg (NaN
                        where the network has no designed truth)
+slope_spread_deg       optional: how much the slope varies inside the
+                       segment (the passes' root-mean within-segment spread,
+                       :mod:`analysis.gradmap.passes`), deg; a reader of the
+                       map at a point adds it to the std (0 when absent)
 =====================  =====================================================
 """
 
@@ -26,11 +30,14 @@ from sumo_net.files import write_parquet
 #: Columns of a grade map, in order.
 GRADE_MAP_COLUMNS = ("edge", "segment_start_m", "segment_end_m", "slope_deg", "slope_std_deg", "passes", "trucks",
                      "truth_slope_deg")
+#: The optional column after them.
+SPREAD_COLUMN = "slope_spread_deg"
 
 
 def write_grade_map(table: pd.DataFrame, path: Path) -> Path:
-    """Write a grade map table (:data:`GRADE_MAP_COLUMNS`) as parquet, atomically."""
-    return write_parquet(Path(path), pa.Table.from_pandas(table[list(GRADE_MAP_COLUMNS)], preserve_index=False))
+    """Write a grade map table (:data:`GRADE_MAP_COLUMNS`, and :data:`SPREAD_COLUMN` if it has one) as parquet."""
+    columns = [*GRADE_MAP_COLUMNS, *([SPREAD_COLUMN] if SPREAD_COLUMN in table else [])]
+    return write_parquet(Path(path), pa.Table.from_pandas(table[columns], preserve_index=False))
 
 
 def read_grade_map(path: str | Path) -> pd.DataFrame:
@@ -56,10 +63,13 @@ def read_grade_map(path: str | Path) -> pd.DataFrame:
         raise ValueError(f"{path}: grade map column(s) {', '.join(missing)} missing; the file has: "
                          f"{', '.join(map(str, table.columns))}")
     table = table.astype({"edge": str})
+    if SPREAD_COLUMN not in table:
+        table[SPREAD_COLUMN] = 0.0
     slope_ok = np.isfinite(table["slope_deg"]) & (table["slope_deg"].abs() < 45)
     checks = (("slope_deg", slope_ok, "a slope in (−45, 45) deg"),
               ("slope_std_deg", table["slope_std_deg"] > 0, "a std > 0 deg"),
-              ("segment_end_m", table["segment_end_m"] > table["segment_start_m"], "> segment_start_m"))
+              ("segment_end_m", table["segment_end_m"] > table["segment_start_m"], "> segment_start_m"),
+              (SPREAD_COLUMN, table[SPREAD_COLUMN] >= 0, "a spread >= 0 deg"))
     for column, ok, expected in checks:
         bad = ~ok.to_numpy()
         if bad.any():

@@ -22,7 +22,11 @@ mean β̂_k and variance P_k:
        y_pj = Σ_k w_k β̂_{k|n} / Σ_k w_k,   w_k = d_k − d_{k−1} (m),
 
    kept when the pass covered at least :data:`MIN_COVERAGE` of the segment
-   (Σ w_k ≥ MIN_COVERAGE · segment length).
+   (Σ w_k ≥ MIN_COVERAGE · segment length).  Its spread
+   s²_pj = Σ_k w_k (β̂_{k|n} − y_pj)² / Σ_k w_k is how much the smoothed slope
+   varies inside the segment on that pass: the road's own variation within
+   the segment (what a segment mean cannot represent) plus the estimate's
+   noise there.
 
 The bias unit of a pass is its trip: the accelerometer's offset is drawn
 per trip and constant over it (:mod:`analysis.gradmap.fusion`).
@@ -50,7 +54,8 @@ DEFAULT_GRADE_NOISE = 1e-4
 #: Odometer span reserved per trip when the visits of many trips are searched at once, m.
 _TRIP_SPAN_M = 1e9
 #: Columns of an observation table (:func:`run_observations`).
-OBSERVATION_COLUMNS = ("run", "trip", "truck", "pass", "segment_row", "t_s", "slope_rad", "var_rad2", "coverage")
+OBSERVATION_COLUMNS = ("run", "trip", "truck", "pass", "segment_row", "t_s", "slope_rad", "var_rad2", "spread_rad2",
+                       "coverage")
 
 
 @dataclass(frozen=True)
@@ -147,7 +152,7 @@ def group_observations(steps: pd.DataFrame, network: RoadNetwork, variant: Slope
     ``half_length_m`` holds half the length of each trip's truck, by the trip's
     code in the ``truck_id`` categorical.  Columns: trip (its id), pass (its
     visit number within ``steps``), segment_row, t_s (distance-weighted mean
-    time), slope_rad (y_pj), var_rad2 (the smoothed variance's mean), coverage.
+    time), slope_rad (y_pj), var_rad2 (the smoothed variance's mean), spread_rad2 (s²_pj), coverage.
     """
     steps = steps.sort_values(["truck_id", "t_s"], kind="stable").reset_index(drop=True)
     mean, var = smoothed_slope(steps, variant)
@@ -159,15 +164,17 @@ def group_observations(steps: pd.DataFrame, network: RoadNetwork, variant: Slope
     keep = (rows >= 0) & (t - start >= warmup_s) & np.isfinite(mean) & np.isfinite(var) & (step > 0)
     w = step[keep]
     frame = pd.DataFrame({"pass": visit[keep], "segment_row": rows[keep], "w": w, "wt": w * t[keep],
-                          "wy": w * mean[keep], "wv": w * var[keep],
+                          "wy": w * mean[keep], "wyy": w * mean[keep] ** 2, "wv": w * var[keep],
                           "trip": steps["truck_id"].astype(str).to_numpy()[keep]})
     sums = frame.groupby(["pass", "segment_row"], sort=True).agg(
-        w=("w", "sum"), wt=("wt", "sum"), wy=("wy", "sum"), wv=("wv", "sum"), trip=("trip", "first")).reset_index()
+        w=("w", "sum"), wt=("wt", "sum"), wy=("wy", "sum"), wyy=("wyy", "sum"), wv=("wv", "sum"),
+        trip=("trip", "first")).reset_index()
     coverage = sums["w"].to_numpy() / network.segments["length_m"].to_numpy()[sums["segment_row"].to_numpy()]
     return pd.DataFrame({"trip": sums["trip"].to_numpy(), "pass": sums["pass"].to_numpy(),
                          "segment_row": sums["segment_row"].to_numpy(), "t_s": (sums["wt"] / sums["w"]).to_numpy(),
                          "slope_rad": (sums["wy"] / sums["w"]).to_numpy(),
                          "var_rad2": (sums["wv"] / sums["w"]).to_numpy(),
+                         "spread_rad2": np.maximum(sums["wyy"] / sums["w"] - (sums["wy"] / sums["w"]) ** 2, 0.0),
                          "coverage": coverage})[coverage >= MIN_COVERAGE].reset_index(drop=True)
 
 

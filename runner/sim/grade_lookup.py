@@ -1,16 +1,21 @@
 """The grade map under each truck: ``[estimation] grade_map`` looked up at the trucks' positions every step.
 
-A grade map (:mod:`analysis.gradmap.gradmap_file`) holds per segment
-[p₀, p₁) of an edge a slope β_m and its stated std σ_m (deg).  A truck
-whose front is at lane position p on edge e, of length ℓ_truck, gets the
-segment of e holding its centre p − ℓ_truck / 2, clamped to e's first
-segment while the centre is still on the previous edge (the map is laid at
-truck centres, where SUMO's chord slope of the truck is measured):
+A grade map (:mod:`analysis.gradmap.gradmap_file`) holds per segment j
+[p₀, p₁) of an edge a slope β_j, its stated std σ_j and the spread s_j of the
+slope inside it (deg).  A truck whose front is at lane position p on edge e,
+of length ℓ_truck, is read at its centre c = p − ℓ_truck / 2, clamped to e's
+first segment while the centre is still on the previous edge (the map is
+laid at truck centres, where SUMO's chord slope of the truck is measured).
+Within the segment j holding c,
 
-    map_grade_rad = radians(β_m),   map_grade_std_rad = radians(σ_m),
+    map_grade_rad     = radians(β(c)),  β linear between the centres of e's mapped segments
+                        (constant beyond the first and the last),
+    map_grade_std_rad = radians(√(σ_j² + s_j²)),
 
-NaN on an edge the map does not hold and beyond its last segment (a
-segment without passes is not in the map).
+the std of the map's value at a point: the segment mean's own uncertainty
+and the slope's variation inside the segment, which a segment mean does not
+represent.  Both are NaN on an edge the map does not hold and in a segment
+it lacks (without passes).
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ import numpy as np
 import pandas as pd
 import sumolib
 
-from analysis.gradmap import read_grade_map
+from analysis.gradmap import SPREAD_COLUMN, read_grade_map
 
 
 class GradeMapLookup:
@@ -40,7 +45,8 @@ class GradeMapLookup:
         self.edges_: dict[str, tuple[np.ndarray, ...]] = {
             str(edge): (rows["segment_start_m"].to_numpy(float), rows["segment_end_m"].to_numpy(float),
                         np.radians(rows["slope_deg"].to_numpy(float)),
-                        np.radians(rows["slope_std_deg"].to_numpy(float)))
+                        np.radians(np.hypot(rows["slope_std_deg"].to_numpy(float),
+                                            rows[SPREAD_COLUMN].to_numpy(float))))
             for edge, rows in table.groupby("edge", sort=True)}
         self.by_code_: list[tuple[np.ndarray, ...] | None] = []
 
@@ -93,6 +99,6 @@ def _slopes_at(n: int, rows: np.ndarray, codes: np.ndarray, profiles: list, lane
         centre = np.maximum(lane_pos_m[here] - half_length_m[here], starts[0])
         j = np.clip(np.searchsorted(starts, centre, side="right") - 1, 0, len(starts) - 1)
         inside = centre <= ends[j]
-        grade[here] = np.where(inside, slope[j], np.nan)
+        grade[here] = np.where(inside, np.interp(centre, 0.5 * (starts + ends), slope), np.nan)
         std[here] = np.where(inside, slope_std[j], np.nan)
     return grade, std

@@ -108,6 +108,7 @@ def test_one_segment_fuses_to_the_mean_with_the_closed_form_std():
     expected_std = np.sqrt((np.radians(0.2) ** 2 + np.radians(0.4) ** 2) / 12)
     np.testing.assert_allclose(fused.segments["slope_std_rad"].iloc[0], expected_std, rtol=1e-5)
     assert fused.segments["passes"].iloc[0] == 12 and fused.segments["trucks"].iloc[0] == 6
+    assert fused.segments["spread_rad"].iloc[0] == 0.0   # the passes carry no within-segment spread
 
 
 def test_open_road_fusion_is_the_gls_with_biases_marginalised():

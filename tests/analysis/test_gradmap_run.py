@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.gradmap import GRADE_MAP_COLUMNS, RoadNetwork, read_grade_map, run_gradmap
+from analysis.gradmap import GRADE_MAP_COLUMNS, SPREAD_COLUMN, RoadNetwork, read_grade_map, run_gradmap
 from analysis.gradmap.curve import CURVE_COLUMNS
 from analysis.gradmap.export import net_segment_slopes
 from analysis.gradmap.network import mean_over
@@ -43,7 +43,8 @@ def network(tiny_run) -> RoadNetwork:
 def test_the_map_file_has_the_issues_columns_and_the_designed_truth(tiny_gradmap, tiny_run):
     table = read_grade_map(tiny_gradmap.files[0])
     assert tiny_gradmap.files[0].name == "grade_map.parquet"
-    assert tuple(pd.read_parquet(tiny_gradmap.files[0]).columns) == GRADE_MAP_COLUMNS
+    assert tuple(pd.read_parquet(tiny_gradmap.files[0]).columns) == (*GRADE_MAP_COLUMNS, SPREAD_COLUMN)
+    assert (table[SPREAD_COLUMN] >= 0).all() and (table[SPREAD_COLUMN] > 0).mean() > 0.9
     assert len(table) > 20 and table["edge"].nunique() >= 4
     assert (table["passes"] >= 1).all() and (table["trucks"] >= 1).all() and (table["trucks"] <= table["passes"]).all()
     assert (table["slope_std_deg"] > 0).all()

@@ -164,13 +164,16 @@ def test_a_map_of_edges_not_in_the_network_is_refused_naming_them_and_what_exist
 def test_the_lookup_places_the_truck_centre_and_leaves_gaps_nan():
     table = pd.DataFrame({"edge": ["e", "e", "f"], "segment_start_m": [0.0, 100.0, 0.0],
                           "segment_end_m": [50.0, 150.0, 80.0], "slope_deg": [1.0, 2.0, 3.0],
-                          "slope_std_deg": [0.1, 0.2, 0.3], "passes": 1, "trucks": 1, "truth_slope_deg": np.nan})
+                          "slope_std_deg": [0.1, 0.2, 0.3], "passes": 1, "trucks": 1, "truth_slope_deg": np.nan,
+                          "slope_spread_deg": 0.05})
     lookup = GradeMapLookup(table, "test")
     names = ["f", "e", "g"]
     active = np.array([True, True, True, True, True, False])
     code = np.array([1, 1, 1, 0, 2, 0])
     front = np.array([30.0, 80.0, 130.0, 200.0, 10.0, 10.0])
     grade, std = lookup.read_slopes(active, code, names, front, np.full(6, 10.0))
-    # centres 20 (clamped to e's first segment from 20), 70 (a gap), 120, 190 on f (beyond its end), g (no map)
-    np.testing.assert_allclose(np.degrees(grade), [1.0, np.nan, 2.0, np.nan, np.nan, np.nan])
-    np.testing.assert_allclose(np.degrees(std), [0.1, np.nan, 0.2, np.nan, np.nan, np.nan])
+    # centres 20 (before e's first centre 25: its slope), 70 (a gap), 120 (between the centres 25 and 125:
+    # 1 + 95/100), 190 on f (beyond its end), g (no map); the std with the spread in quadrature
+    np.testing.assert_allclose(np.degrees(grade), [1.0, np.nan, 1.95, np.nan, np.nan, np.nan])
+    np.testing.assert_allclose(np.degrees(std), [np.hypot(0.1, 0.05), np.nan, np.hypot(0.2, 0.05), np.nan, np.nan,
+                                                 np.nan])
