@@ -26,8 +26,9 @@ regressor's noise drops by about √(Δt / 2τ).  The MFFRLS recursion
 (:class:`estimators.mass.ffrls.MFFRLS`) then runs on (y_f, φ_f).
 
 :class:`MapOffsetMFFRLS` — **the accelerometer's offset observable against the
-map**.  The accelerometer reads a = v̇ + g sin β + b, so r = a − v̇ − g sin β_map
-measures b.  A scalar Kalman filter per slot estimates b (a random walk of
+map**.  The accelerometer reads a = v̇ − v_y r_z + g sin β + b, so
+r = a − v̇ + v_y r_z − g sin β_map measures b (v_y r_z the features' steady-state
+yaw coupling, 0 without a yaw rate).  A scalar Kalman filter per slot estimates b (a random walk of
 spectral density ``offset_noise``, from N(0, σ_b0²)) with the measurement
 variance
 
@@ -185,9 +186,11 @@ class MapOffsetMFFRLS(MFFRLS):
         self.prev_speed_[slots] = np.nan
 
     def _update_offset(self, frame: Frame, features: FrameFeatures) -> None:
-        """One Kalman step of b̂ on r = a − v̇ − g sin β_map (module docstring)."""
+        """One Kalman step of b̂ on r = a − v̇ + v_y r_z − g sin β_map (module docstring)."""
         with np.errstate(invalid="ignore", divide="ignore"):
-            residual = frame.accel_long_mps2 - features.speed_rate_mps2 - GRAVITY * np.sin(frame.map_grade_rad)
+            coupling = np.nan_to_num(features.yaw_coupling_mps2)  # 0 without a yaw rate
+            residual = (frame.accel_long_mps2 - features.speed_rate_mps2 + coupling
+                        - GRAVITY * np.sin(frame.map_grade_rad))
             spans = np.maximum(1.0, self.map_correlation_m / (frame.wheel_speed_mps * frame.dt_s))
             noise = 2.0 * self.wheel_speed_var / frame.dt_s**2 + (GRAVITY * frame.map_grade_std_rad) ** 2 * spans
             use = (frame.active & all_finite(residual, noise) & ~frame.brake

@@ -81,7 +81,7 @@ def test_the_accelerometer_offset_is_observable_against_the_map():
     log = with_map(coupled_log(n=4, duration_s=300.0, seed=1, accel_offset_mps2=0.05))
     mass = log.vehicle.mass_true_kg
     aided, plain = run("mffrls_map_offset", log), run("mffrls", log)
-    assert np.all((aided["offset_mps2"][-1] > 0.02) & (aided["offset_mps2"][-1] < 0.06))
+    np.testing.assert_allclose(aided["offset_mps2"][-1], 0.05, atol=0.003)   # the drawn offset
     aided_error = np.abs(aided["mass_kg"][-1] - mass) / mass
     plain_error = np.abs(plain["mass_kg"][-1] - mass) / mass
     assert np.all(aided_error < 0.01) and np.all(plain_error > 0.02)
