@@ -22,8 +22,13 @@ independent ones.  With S = P_ββ + R_m and ν = β_m − β̂,
                                           P_{v\\beta}P_{\\beta\\beta} & P_{\\beta\\beta}^2\\end{bmatrix},
 
 on every active slot with a finite map reading and wheel speed (each model of
-the IMM alike; its mode probabilities are left as they are).  Off the map the
-filters are those of :mod:`estimators.slope.filters` and :mod:`estimators.slope.imm`.
+the IMM alike; its mode probabilities are left as they are).  A slot the
+filter did not predict this step (its inputs missing, e.g. a CAN-only truck
+without the dynamic model's inputs; seen as P_ββ unchanged by the filter's
+step) first gets the grade's random-walk prediction P_ββ += q_β,k, so that
+the map's information does not pile up over segments whose grades differ.
+Off the map the filters are those of :mod:`estimators.slope.filters` and
+:mod:`estimators.slope.imm`.
 """
 
 from __future__ import annotations
@@ -44,8 +49,12 @@ from estimators.slope.monitor import DEFAULT_RESET_AFTER_S
 MAP_CORRELATION_M = 50.0
 
 
-def map_update(state: np.ndarray, frame: Frame, correlation_m: float) -> None:
-    """The map's update of ``state`` (rows v, β, P00, P01, P11; (5, N) or (5, M, N)) in place (module docstring)."""
+def map_update(state: np.ndarray, frame: Frame, correlation_m: float, idle_grade_noise: np.ndarray) -> None:
+    """The map's update of ``state`` (rows v, β, P00, P01, P11; (5, N) or (5, M, N)) in place (module docstring).
+
+    ``idle_grade_noise`` (shaped as P11) is q_β,k where the filter did not predict this step, else 0.
+    """
+    np.add(state[4], idle_grade_noise, out=state[4], where=frame.active & np.isfinite(frame.map_grade_rad))
     with np.errstate(invalid="ignore", divide="ignore"):
         spans = np.maximum(1.0, correlation_m / (frame.wheel_speed_mps * frame.dt_s))
         noise = frame.map_grade_std_rad**2 * spans
@@ -64,6 +73,11 @@ def _checked_correlation(owner: str, map_correlation_m: float) -> float:
     return map_correlation_m
 
 
+def idle_noise(before: np.ndarray, after: np.ndarray, grade_noise) -> np.ndarray:
+    """q_β,k where the filter's step left P_ββ as it was (``before`` == ``after``), else 0 (module docstring)."""
+    return np.where(before == after, np.asarray(grade_noise, dtype=float), 0.0)
+
+
 class _SingleModelMapPrior:
     """The step of a single-model filter with the map's update after it (mixed in before the filter class)."""
 
@@ -71,8 +85,10 @@ class _SingleModelMapPrior:
 
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
+        before = self.state_[4].copy()
         out = super().step(frame, mass_kg, features)
-        map_update(self.state_, frame, self.map_correlation_m)
+        q_b = self.step_process_noise(frame.dt_s)[1]
+        map_update(self.state_, frame, self.map_correlation_m, idle_noise(before, self.state_[4], q_b))
         return {**out, "slope_rad": self.b_.copy(), "slope_var_rad2": self.P11_.copy()}
 
 
@@ -147,7 +163,11 @@ initial_speed_var, initial_slope_std_rad, process_noise_basis, dynamic_process_n
 
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
+        before = self.state_[4].copy()
         out = super().step(frame, mass_kg, features)
-        map_update(self.state_, frame, self.map_correlation_m)
+        per_model = [self.step_process_noise(frame.dt_s)[1],
+                     self.step_process_noise(frame.dt_s, self.dynamic_process_noise)[1]]
+        q_b = np.asarray(per_model)[:, None] * np.ones_like(before)
+        map_update(self.state_, frame, self.map_correlation_m, idle_noise(before, self.state_[4], q_b))
         slope, slope_var = self.fused_slope()
         return {**out, "slope_rad": slope, "slope_var_rad2": slope_var}

@@ -94,3 +94,15 @@ def test_a_can_only_truck_regresses_mass_on_the_maps_grade():
     mapped = run("mffrls_map_grade", can_only(with_map(coupled_log(n=4, duration_s=300.0, seed=1))))
     assert np.all(np.abs(mapped["mass_kg"][-1] - mass) / mass < 0.02)
     assert np.all(np.abs(flat["mass_kg"][-1] - mass) / mass > 0.10)
+
+
+def test_without_its_own_inputs_a_slope_filter_follows_the_map():
+    """CAN only and no yaw rate or steering: the dynamic filter never predicts; with the map it still follows the
+    map's grade (within 0.1° of the truth here) instead of freezing on the first segments' information."""
+    log = can_only(with_map(coupled_log(n=2, duration_s=120.0, seed=1)))
+    for name in ("yaw_rate_radps", "steering_angle_rad"):
+        log.signals[name] = np.full_like(log.signals[name], np.nan)
+    plain, aided = run("ckf_dynamic", log, "tuned"), run("ckf_dynamic_map", log, "tuned")
+    assert not plain["updated"].any() and np.all(plain["slope_rad"] == 0.0)
+    error = np.degrees(aided["slope_rad"] - log.truth["slope_rad"])[SETTLED]
+    assert np.sqrt(np.mean(error**2)) < 0.1
