@@ -148,3 +148,9 @@ def test_a_directory_that_is_not_a_run_is_refused(tmp_path, capsys):
     assert main(["gradmap", str(tmp_path)]) == 2
     line = _one_error_line(capsys)
     assert f"{tmp_path / 'experiment.json'}: not found" in line and "massgrade run directory" in line
+
+
+def test_a_run_given_twice_is_refused(tiny_run, tmp_path, capsys):
+    assert main(["gradmap", str(tiny_run), str(tiny_run), "--out", str(tmp_path)]) == 2
+    line = _one_error_line(capsys)
+    assert "given more than once" in line and "their passes would count twice" in line
