@@ -42,7 +42,7 @@ SIGNALS: tuple[str, ...] = (
 #: Signals a sensor set may lack entirely; they may be omitted when constructing a :class:`Frame` (then NaN).
 OPTIONAL_SIGNALS: tuple[str, ...] = ("lat_accel_mps2", "gnss_speed_mps", "gnss_altitude_m", "map_grade_rad",
                                      "map_grade_std_rad")
-#: The optional signals from a grade map rather than a sensor (recorded only by a run with a map).
+#: The optional signals from a grade map rather than a sensor (NaN in a run without ``[estimation] grade_map``).
 MAP_SIGNALS: tuple[str, ...] = ("map_grade_rad", "map_grade_std_rad")
 #: Names of the per-slot boolean flags of a frame.
 FLAGS: tuple[str, ...] = ("brake", "shifting")

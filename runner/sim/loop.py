@@ -210,8 +210,7 @@ class FleetLoop:
         self.turnaround_s = experiment.fleet.turnaround_s
         self.recorder = ChunkedRecorder(
             run_dir,
-            recorded_columns(self.components.bank, [spec.label for spec in faults.specs], cfg.sumo_energy,
-                             bool(experiment.estimation.grade_map)),
+            recorded_columns(self.components.bank, [spec.label for spec in faults.specs], cfg.sumo_energy),
             self.slots.capacity,
             self.step_s,
             cfg.record_every,

@@ -14,7 +14,7 @@ from analysis.rundir import (
 )
 from estimators.bank import EstimatorBank
 from estimators.base import FLAG_OUTPUTS
-from estimators.frame import FLAGS, MAP_SIGNALS, SIGNALS, Frame
+from estimators.frame import FLAGS, SIGNALS, Frame
 from runner.sim.sumo_io import FleetReading
 from runner.truck.lateral import LateralState, heading_from_sumo_angle
 from runner.truck.plant import PlantState
@@ -33,10 +33,8 @@ LATERAL_TRUTH = (
 
 
 
-def recorded_columns(bank: EstimatorBank, fault_labels: list[str], sumo_energy: bool = False,
-                     grade_map: bool = False) -> dict[str, np.dtype]:
-    """Every column of a step record and its dtype (besides t_s, truck_id, slot, edge); the frame's map signals
-    (:data:`~estimators.frame.MAP_SIGNALS`) only with ``grade_map`` (a run with ``[estimation] grade_map``)."""
+def recorded_columns(bank: EstimatorBank, fault_labels: list[str], sumo_energy: bool = False) -> dict[str, np.dtype]:
+    """Every column of a step record and its dtype (besides t_s, truck_id, slot, edge)."""
     f8, b1 = np.dtype(np.float64), np.dtype(bool)
     cols: dict[str, np.dtype] = {TRIP_COLUMN: np.dtype(np.int16)}
     cols.update({name: f8 for name in POSITION_COLUMNS})
@@ -46,7 +44,7 @@ def recorded_columns(bank: EstimatorBank, fault_labels: list[str], sumo_energy: 
     cols[true_column("gear")] = np.dtype(np.int8)
     cols.update({true_column(name): f8 for name in PLANT_TRUTH + LATERAL_TRUTH})
     cols.update({true_column("shifting"): b1, true_column("brake"): b1})
-    cols.update({sensor_column(name): f8 for name in SIGNALS if grade_map or name not in MAP_SIGNALS})
+    cols.update({sensor_column(name): f8 for name in SIGNALS})
     cols.update({sensor_column(name): b1 for name in FLAGS})
     cols.update({fault_column(label): b1 for label in fault_labels})
     for variant, est in bank.estimators_.items():

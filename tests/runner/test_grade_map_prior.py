@@ -3,8 +3,8 @@
 Real runs (libsumo, netconvert): a short run builds the default network; a
 grade map of its designed truth (std 0.1°) is written; the same experiment
 with the map records ``sensor.map_grade_rad`` following the true slope, the
-map-aided slope filter follows the map, and without a map the run records
-no map columns.  Bad input: a missing map file, a map of edges the network
+map-aided slope filter follows the map, and without a map the map columns
+are NaN.  Bad input: a missing map file, a map of edges the network
 lacks (one line each, exit code 2).
 """
 
@@ -80,10 +80,12 @@ def runs(tmp_path_factory):
     return plain, mapped, grade_map
 
 
-def test_without_a_map_no_map_columns_are_recorded(runs):
+def test_without_a_map_the_map_columns_are_nan(runs):
     plain, mapped, _ = runs
-    assert not [c for c in step_columns(plain) if "map_grade" in c]
-    assert {"sensor.map_grade_rad", "sensor.map_grade_std_rad"} <= set(step_columns(mapped))
+    columns = ["sensor.map_grade_rad", "sensor.map_grade_std_rad"]
+    assert set(columns) <= set(step_columns(plain)) and set(columns) <= set(step_columns(mapped))
+    steps = read_steps(plain, columns)
+    assert len(steps) > 1000 and steps.isna().all().all()
 
 
 def test_the_recorded_map_grade_follows_the_true_slope(runs):
