@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
 from analysis.report.budget import BUDGET_CSV, BUDGET_MD, figure_name
-from analysis.rundir import chunk_paths, load_summary, read_experiment, read_trucks, sensor_column
+from analysis.rundir import chunk_paths, load_summary, read_experiment, read_trucks, sensor_column, time_order
 from estimators.features import FrameFeatures
 from estimators.frame import Frame, VehicleParams
 from runner.cli.main import EXIT_BAD_INPUT, main
@@ -106,7 +107,8 @@ def test_every_error_field_is_in_exactly_one_source():
 def test_resynthesized_frames_equal_the_recording(runs):
     compared = 0
     for path, chunk in zip(chunk_paths(runs["standard"]), synthesize_chunks(runs["standard"]), strict=True):
-        recorded = pq.read_table(path)
+        recorded = pq.read_table(path)  # laid out by truck; the synthesis runs in recorded (time) order
+        recorded = recorded.take(pa.array(time_order(recorded["t_s"].to_numpy(), recorded["slot"].to_numpy())))
         for name, values in chunk.signals.items():
             column = sensor_column(name)
             if column in recorded.column_names:
