@@ -30,6 +30,9 @@ Output vocabulary
                           supervision or chi-square innovation gate)
 ``reset``                 bool: the slope filter's divergence monitor
                           re-initialised it from this step's measurement
+``lateral_assumed``       bool: the step's model took the turning terms
+                          (v_y r_z, cornering drag) as zero for want of yaw
+                          rate, steering angle or lateral constants
 ========================  ==================================================
 
 Every array has shape (N,) and is a **fresh array** (a copy of the state),
@@ -64,9 +67,10 @@ OUTPUT_KEYS: dict[str, str] = {
     "updated": "a measurement update was applied this step",
     "gated": "a present measurement was rejected by supervision or chi-square gating",
     "reset": "the divergence monitor re-initialised the slope filter from this step's measurement",
+    "lateral_assumed": "the step's model took the turning terms as zero (no yaw rate, steering or lateral constants)",
 }
 #: The outputs that are bool arrays (the others are float64).
-FLAG_OUTPUTS = ("updated", "gated", "reset")
+FLAG_OUTPUTS = ("updated", "gated", "reset", "lateral_assumed")
 
 
 class Estimator(ABC):

@@ -57,11 +57,14 @@ VEHICLE_FIELDS: tuple[str, ...] = (
     "engine_inertia_kgm2",
     "gearbox_inertia_kgm2",
     "wheel_inertia_kgm2",
+    "pitch_stiffness_rad_per_mps2",
+    "curb_mass_kg",
 )
 #: Vehicle constants an estimator may do without (the turning model's lateral constants, the
 #: rotating inertias); they may be omitted when constructing :class:`VehicleParams` and are then NaN.
 OPTIONAL_FIELDS: tuple[str, ...] = ("wheelbase_m", "cog_to_front_axle_m", "cornering_coefficient",
-                                    "engine_inertia_kgm2", "gearbox_inertia_kgm2", "wheel_inertia_kgm2")
+                                    "engine_inertia_kgm2", "gearbox_inertia_kgm2", "wheel_inertia_kgm2",
+                                    "pitch_stiffness_rad_per_mps2", "curb_mass_kg")
 
 
 @dataclass
@@ -184,6 +187,12 @@ class VehicleParams:
     engine_inertia_kgm2, gearbox_inertia_kgm2, wheel_inertia_kgm2 : ndarray, shape (N,), optional
         Rotating inertias J_e, J_g, J_w, kg·m², for the gear-dependent
         equivalent mass of :func:`estimators.vehicle_dynamics.rotating_mass`.
+    pitch_stiffness_rad_per_mps2 : ndarray, shape (N,), optional
+        Chassis pitch per unit longitudinal acceleration k_p (nose up under
+        acceleration), rad per m/s²: it tilts a body-fixed accelerometer by
+        k_p·v̇_x, so that it reads about g·k_p·v̇_x more.
+    curb_mass_kg : ndarray, shape (N,), optional
+        Mass of the empty truck, kg (the lower bound of every trip's mass).
     """
 
     final_drive: np.ndarray
@@ -199,6 +208,8 @@ class VehicleParams:
     engine_inertia_kgm2: np.ndarray | None = None
     gearbox_inertia_kgm2: np.ndarray | None = None
     wheel_inertia_kgm2: np.ndarray | None = None
+    pitch_stiffness_rad_per_mps2: np.ndarray | None = None
+    curb_mass_kg: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in OPTIONAL_FIELDS:

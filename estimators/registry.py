@@ -22,6 +22,7 @@ from typing import Mapping
 
 from estimators import plugins
 from estimators.base import Estimator
+from estimators.joint import JointEKF
 from estimators.mass import FFRLS, MFFRLS, MFFRLSOffset, RLSMultipleForgetting
 from estimators.slope import (PAPER_COMPENSATOR_WEIGHT, PAPER_GATE, PAPER_MEASUREMENT_NOISE, PAPER_PROCESS_NOISE,
                               PAPER_TRANSITION, CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF)
@@ -40,6 +41,7 @@ REGISTRY: dict[str, tuple[type[Estimator], dict[str, object]]] = {
     "ekf_kinematic": (EKFKinematic, dict(_SLOPE)),
     "ekf_dynamic": (EKFDynamic, dict(_DYNAMIC)),
     "imm_ckf": (IMMCKF, {**_DYNAMIC, "transition": PAPER_TRANSITION}),
+    "joint_ekf": (JointEKF, {}),
 }
 
 

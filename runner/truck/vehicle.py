@@ -21,4 +21,6 @@ def nominal_vehicle(truck: TruckClass, load_kg: float) -> dict[str, float]:
         "engine_inertia_kgm2": truck.engine_inertia_kgm2,
         "gearbox_inertia_kgm2": truck.gearbox_inertia_kgm2,
         "wheel_inertia_kgm2": truck.wheel_inertia_kgm2,
+        "pitch_stiffness_rad_per_mps2": truck.pitch_stiffness_rad_per_mps2,
+        "curb_mass_kg": truck.curb_mass_kg,
     }

@@ -1,0 +1,10 @@
+"""Joint estimators of mass, slope and accelerometer offset from the torque balance and the accelerometer.
+
+:mod:`~estimators.joint.law` (the state's process and measurement laws per step),
+:mod:`~estimators.joint.ekf` (the batched EKF).
+"""
+
+from estimators.joint.ekf import JointEKF
+from estimators.joint.law import MASS_SCALE_KG, JointLaw, Mode
+
+__all__ = ["JointEKF", "JointLaw", "MASS_SCALE_KG", "Mode"]
