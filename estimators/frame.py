@@ -235,7 +235,10 @@ class VehicleParams:
             getattr(self, name)[slots] = value
 
     def tractive_force(self, engine_torque_Nm: np.ndarray, gear_ratio: np.ndarray) -> np.ndarray:
-        """Wheel tractive force from engine torque, F = T·i_g·i_0·η / r_e, N (:func:`vehicle_dynamics.tractive_force`)."""
+        """Wheel tractive force from engine torque, F = T·i_g·i_0·η / r_e, N.
+
+        (:func:`estimators.vehicle_dynamics.tractive_force`)
+        """
         return tractive_force(engine_torque_Nm, gear_ratio, self.final_drive, self.driveline_efficiency,
                               self.wheel_radius_m)
 

@@ -7,4 +7,4 @@
 from estimators.joint.ekf import JointEKF
 from estimators.joint.law import MASS_SCALE_KG, JointLaw, Mode
 
-__all__ = ["JointEKF", "JointLaw", "MASS_SCALE_KG", "Mode"]
+__all__ = ["MASS_SCALE_KG", "JointEKF", "JointLaw", "Mode"]

@@ -25,7 +25,7 @@ mass regression with the offset as intercept, while the wheel speed ties v̇
 and hence β.  The offset is observable where the force varies, the mass
 where it varies with an accelerometer, or, without one, where the slope
 changes slower than the force (shifts, throttle).  A torque gain error
-enters the mass 1:1 (:mod:`estimators.joint.calibration` learns it over trips).
+enters the mass 1:1.
 
 Reported estimates are NaN where no information supports them: a
 quantity whose posterior standard deviation exceeds ``support_ratio`` times

@@ -1,4 +1,4 @@
-"""The process and measurement laws of the joint mass-slope-offset state, for one step of all slots.
+r"""The process and measurement laws of the joint mass-slope-offset state, for one step of all slots.
 
 State x = [v, β, b, θ]: speed v (m/s), slope β (rad), accelerometer offset
 b (m/s²) and the scaled inverse mass θ = m_ref / m (dimensionless,
@@ -12,8 +12,8 @@ four laws holds (:class:`Mode`):
 
   .. math::
 
-      \\alpha = \\rho\\,[\\theta' (F_t - k v|v|) + v_y r_z - F_c/m - g (f\\cos\\beta + \\sin\\beta)],
-      \\quad \\theta' = \\theta / m_{ref}, \\quad \\rho = \\frac{1}{1 + m_{rot}\\theta'} ;
+      \alpha = \rho\,[\theta' (F_t - k v|v|) + v_y r_z - F_c/m - g (f\cos\beta + \sin\beta)],
+      \quad \theta' = \theta / m_{ref}, \quad \rho = \frac{1}{1 + m_{rot}\theta'} ;
 
 * **shift** -- a gear shift interrupts traction: the same law with F_t = 0
   and the engine decoupled (m_rot of the wheels alone), known without torque;
@@ -103,7 +103,7 @@ class JointLaw:
     lateral_assumed: np.ndarray
 
     @classmethod
-    def from_features(cls, features: FrameFeatures) -> "JointLaw":
+    def from_features(cls, features: FrameFeatures) -> JointLaw:
         """The law of every slot from the frame's shared features and the vehicle constants."""
         frame, veh = features.frame, features.vehicle
         shifting, braking = frame.shifting, frame.brake
