@@ -142,7 +142,7 @@ class JointLaw:
         grade = GRAVITY * (self.rolling * cos_b + sin_b)
         unscaled = inv_mass * (self.force_N - drag) + self.yaw_coupling - self.cornering - grade
         balance_alpha = rho * unscaled
-        grad = np.zeros((4,) + v.shape)
+        grad = np.zeros((4, *v.shape))
         kinematic = self.mode == Mode.KINEMATIC
         scale = 1.0 / (1.0 + self.pitch)
         alpha = np.where(kinematic, scale * (self.accel - _b + self.yaw_coupling - GRAVITY * sin_b),
