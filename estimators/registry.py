@@ -22,7 +22,7 @@ from collections.abc import Mapping
 
 from estimators import plugins
 from estimators.base import Estimator
-from estimators.joint import JointEKF
+from estimators.joint import CalibratedJointEKF, JointEKF
 from estimators.mass import FFRLS, MFFRLS, MFFRLSOffset, RLSMultipleForgetting, ScaledMFFRLS, ScaledMFFRLSOffset
 from estimators.slope import (PAPER_COMPENSATOR_WEIGHT, PAPER_GATE, PAPER_MEASUREMENT_NOISE, PAPER_PROCESS_NOISE,
                               PAPER_TRANSITION, CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF)
@@ -44,6 +44,7 @@ REGISTRY: dict[str, tuple[type[Estimator], dict[str, object]]] = {
     "ekf_dynamic": (EKFDynamic, dict(_DYNAMIC)),
     "imm_ckf": (IMMCKF, {**_DYNAMIC, "transition": PAPER_TRANSITION}),
     "joint_ekf": (JointEKF, {}),
+    "joint_ekf_calibrated": (CalibratedJointEKF, {}),
 }
 
 

@@ -25,7 +25,7 @@ mass regression with the offset as intercept, while the wheel speed ties v̇
 and hence β.  The offset is observable where the force varies, the mass
 where it varies with an accelerometer, or, without one, where the slope
 changes slower than the force (shifts, throttle).  A torque gain error
-enters the mass 1:1.
+enters the mass 1:1 (:mod:`estimators.joint.calibration` learns it over trips).
 
 Reported estimates are NaN where no information supports them: a
 quantity whose posterior standard deviation exceeds ``support_ratio`` times
@@ -172,10 +172,14 @@ class JointEKF(Estimator):
         P[:, V, where] = 0.0
         P[V, V, where] = self.measurement_noise[0]
 
+    def _law(self, features: FrameFeatures) -> JointLaw:
+        """The step's law of every slot (:meth:`JointLaw.from_features`)."""
+        return JointLaw.from_features(features)
+
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
         features = FrameFeatures(frame, self.vehicle_) if features is None else features
-        law = JointLaw.from_features(features)
+        law = self._law(features)
         speed = frame.wheel_speed_mps
         seen = frame.active & np.isfinite(speed)
         fresh = seen & np.isnan(self.x_[V])

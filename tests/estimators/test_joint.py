@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from estimators.frame import VEHICLE_FIELDS
-from estimators.joint import JointEKF
+from estimators.joint import CalibratedJointEKF, JointEKF
 from estimators.reference.joint_twin import JointTwin
 from estimators.registry import create
-from estimators.synthetic import coupled_log
+from estimators.synthetic import coupled_log, paper_truck, synthesize
 from estimators.testing import check_estimator
 
 OUTPUTS = ("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2")
@@ -127,3 +127,55 @@ def test_joint_ekf_covariance_stays_symmetric_positive_definite_through_faults()
 def test_joint_ekf_rejects_bad_hyperparameters(name, value):
     with pytest.raises(ValueError, match=name):
         JointEKF(**{name: value})
+
+
+
+def _trip(masses, gain_error: float, seed: int):
+    """One 240 s trip of four 6 t-curb trucks of ``masses``; their CAN torque reads (1 + gain_error) × the truth."""
+    vehicle = paper_truck(4, masses)
+    vehicle.curb_mass_kg = np.full(4, 6000.0)
+    for name in ("engine_inertia_kgm2", "gearbox_inertia_kgm2", "wheel_inertia_kgm2"):
+        setattr(vehicle, name, np.zeros(4))          # the synthetic truth has no rotating inertia
+    return synthesize(vehicle, 240.0, 0.1, speed=lambda t: 10.0 + 2.0 * np.sin(2 * np.pi * t / 20.0),
+                      slope=lambda t: 0.04 * np.sin(2 * np.pi * t / 90.0), curvature=lambda t: 0.0 * t,
+                      accel_noise_std=0.02, speed_noise_std=0.003, torque_noise_rel=0.01,
+                      torque_gain_bias=gain_error, accel_offset_mps2=0.1, seed=seed)
+
+
+def _final_masses(est, log):
+    for frame in log.frames():
+        out = est.step(frame)
+    return out["mass_kg"]
+
+
+@pytest.mark.parametrize("gain_error", [0.06, -0.05])
+def test_calibration_on_an_empty_trip_removes_the_torque_gain_error(gain_error):
+    empty, loaded = _trip(np.full(4, 6000.0), gain_error, 1), _trip([9000.0, 12000.0, 15000.0, 8000.0], gain_error, 2)
+    est = create("joint_ekf_calibrated").bind(empty.vehicle)
+    plain = create("joint_ekf").bind(empty.vehicle)
+    for e in (est, plain):
+        _final_masses(e, empty)
+        e.start_trip(np.arange(4))
+    np.testing.assert_allclose(est.torque_gain_, 1.0 + gain_error, rtol=0.015)
+    calibrated, uncalibrated = _final_masses(est, loaded), _final_masses(plain, loaded)
+    truth = loaded.vehicle.mass_true_kg
+    np.testing.assert_allclose(uncalibrated / truth, 1.0 + gain_error, rtol=0.02)   # the gain enters 1:1
+    np.testing.assert_allclose(calibrated, truth, rtol=0.015)
+
+
+def test_calibration_waits_for_a_trip_that_fits_the_gain_range():
+    loaded = _trip([9000.0, 12000.0, 15000.0, 8000.0], 0.05, 3)
+    est = create("joint_ekf_calibrated").bind(loaded.vehicle)
+    _final_masses(est, loaded)
+    est.start_trip(np.array([0, 2]))
+    np.testing.assert_array_equal(est.torque_gain_, 1.0)            # no empty trip yet: uncalibrated
+    np.testing.assert_allclose(est.gain_ratio_min_[[0, 2]], 1.05 * np.array([1.5, 2.5]), rtol=0.02)
+    assert np.isinf(est.gain_ratio_min_[[1, 3]]).all()              # trucks still on their first trip
+    est.reset(np.array([0]))                                        # a new truck forgets the calibration
+    assert np.isinf(est.gain_ratio_min_[0])
+
+
+def test_calibrated_joint_ekf_conforms():
+    assert "pickle_round_trip" in check_estimator(CalibratedJointEKF)
+    with pytest.raises(ValueError, match=r"gain_limit=0\.0"):
+        CalibratedJointEKF(gain_limit=0.0)
