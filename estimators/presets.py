@@ -25,6 +25,10 @@ the bench's wheel-speed sensor, derived from the sensor model:
 * imm_ckf adds a Markov chain [[0.995, 0.005], [0.005, 0.995]] per step
   (mean sojourn 20 s at 10 Hz) and uses the same Q for both models.
 
+``"best"`` — the variant of each kind that measured best on the default
+experiment with the standard sensors: the joint EKFs and ``mffrls_offset``
+with their defaults, ``imm_ckf`` tuned (docs/findings/joint_filter.md).
+
 A plugin class may offer presets of its own in a class attribute
 ``presets = {"name": {hyperparameter: value}}``.
 """
@@ -64,10 +68,14 @@ TUNED_IMM: Mapping[str, object] = {**TUNED_SLOPE, "transition": ((0.995, 0.005),
 
 #: Single-model slope filters the "tuned" preset applies to.
 SLOPE_FILTER_KINDS = ("ckf_kinematic", "ckf_dynamic", "ekf_kinematic", "ekf_dynamic")
+#: The best measured variant of each kind that has one (module docstring).
+BEST: Mapping[str, Mapping[str, object]] = {"joint_ekf": {}, "joint_ekf_calibrated": {}, "mffrls_offset": {},
+                                            "imm_ckf": TUNED_IMM}
 #: Preset name -> kind -> hyperparameters, for the built-in kinds.
 PRESETS: Mapping[str, Mapping[str, Mapping[str, object]]] = {
     "paper": {kind: defaults for kind, (_cls, defaults) in REGISTRY.items()},
     "tuned": {**{kind: TUNED_SLOPE for kind in SLOPE_FILTER_KINDS}, "imm_ckf": TUNED_IMM},
+    "best": BEST,
 }
 
 

@@ -27,7 +27,14 @@ def test_tuned_covers_the_slope_filters_and_paper_every_built_in_kind_with_its_d
     for kind, (cls, defaults) in REGISTRY.items():
         by_preset = create(kind, **preset_params(kind, "paper"))
         assert repr(by_preset) == repr(create(kind)) == repr(cls(**defaults))
-        assert sorted(presets_of(kind)) == (["paper", "tuned"] if kind in PRESETS["tuned"] else ["paper"])
+        expected = ["paper"] + [name for name in ("tuned", "best") if kind in PRESETS[name]]
+        assert sorted(presets_of(kind)) == sorted(expected)
+
+
+def test_best_names_the_joint_filters_the_offset_regression_and_the_tuned_imm():
+    assert PRESETS["best"] == {"joint_ekf": {}, "joint_ekf_calibrated": {}, "mffrls_offset": {}, "imm_ckf": TUNED_IMM}
+    assert [v.name for v in preset_variants("best")] == ["joint_ekf_best", "joint_ekf_calibrated_best",
+                                                         "mffrls_offset_best", "imm_ckf_best"]
 
 
 def test_explicit_params_override_single_keys_of_the_preset():
