@@ -70,6 +70,8 @@ OUTPUT_KEYS: dict[str, str] = {
     "reset": "the divergence monitor re-initialised the slope filter from this step's measurement",
     "lateral_assumed": "the step's model took the turning terms as zero (no yaw rate, steering or lateral constants)",
 }
+#: The signals every truck's CAN bus carries that the torque balance needs (a kind's ``requires``).
+TORQUE_BALANCE_SIGNALS = ("engine_torque_Nm", "gear_ratio", "wheel_speed_mps")
 #: The outputs that are bool arrays (the others are float64).
 FLAG_OUTPUTS = ("updated", "gated", "reset", "lateral_assumed")
 
@@ -91,6 +93,10 @@ class Estimator(ABC):
     #: Named hyperparameter sets of this class, {preset: {hyperparameter: value}}
     #: (the built-in kinds' presets live in :mod:`estimators.presets`).
     presets: ClassVar[Mapping[str, Mapping[str, object]]] = {}
+    #: Quantity -> the frame signals (:data:`estimators.frame.SIGNALS`) its estimate needs, all of them;
+    #: a log without one of them gives that quantity no support (:func:`supported_quantities`).
+    #: Empty: not declared (every quantity counts as supported).
+    requires: ClassVar[Mapping[str, tuple[str, ...]]] = {}
 
     vehicle_: VehicleParams
 
@@ -141,6 +147,12 @@ class Estimator(ABC):
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
         return f"{type(self).__name__}({args})"
+
+
+def supported_quantities(cls: type[Estimator], signals: set[str]) -> dict[str, tuple[str, ...]]:
+    """Quantity of ``cls`` -> the signals it needs that are not in ``signals`` (empty: supported)."""
+    return {quantity: tuple(s for s in cls.requires.get(quantity, ()) if s not in signals)
+            for quantity in cls.quantity.split("+")}
 
 
 def require(condition: bool, owner: str, name: str, value: object, expected: str) -> None:

@@ -35,9 +35,12 @@ of a slot without an accelerometer.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import ClassVar
+
 import numpy as np
 
-from estimators.base import Estimator, require, require_pair
+from estimators.base import TORQUE_BALANCE_SIGNALS, Estimator, require, require_pair
 from estimators.features import FrameFeatures
 from estimators.frame import Frame
 from estimators.joint.law import BETA, MASS_SCALE_KG, OFFSET, THETA, V, JointLaw, Mode
@@ -89,6 +92,8 @@ class JointEKF(Estimator):
     """
 
     quantity = "mass+slope"
+    requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"mass": TORQUE_BALANCE_SIGNALS,
+                                                             "slope": TORQUE_BALANCE_SIGNALS}
     outputs = ("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2", "updated", "gated",
                "lateral_assumed")
 

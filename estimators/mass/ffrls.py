@@ -35,9 +35,12 @@ hence the first steps' gain, in the units of the paper's Huber c = 200 N
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import ClassVar
+
 import numpy as np
 
-from estimators.base import Estimator, require
+from estimators.base import TORQUE_BALANCE_SIGNALS, Estimator, require
 from estimators.features import FrameFeatures
 from estimators.frame import Frame
 from estimators.mass.supervision import MassSupervision, validate_regression, validated_mass_bounds
@@ -47,6 +50,7 @@ class _ForceRegression(Estimator):
     """Shared part of the regressions y = φ m (+ c): signals, supervision, gating flags."""
 
     quantity = "mass"
+    requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"mass": (*TORQUE_BALANCE_SIGNALS, "accel_long_mps2")}
 
     def _signals(self, frame: Frame, features: FrameFeatures | None) -> tuple[np.ndarray, ...]:
         """y, φ, present (usable reading), accept (present and not gated by supervision).

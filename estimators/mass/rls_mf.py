@@ -13,9 +13,12 @@ Keeping P₁₂ makes the same law an exact least-squares solution; with
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import ClassVar
+
 import numpy as np
 
-from estimators.base import GRAVITY, Estimator, all_finite, require
+from estimators.base import GRAVITY, TORQUE_BALANCE_SIGNALS, Estimator, all_finite, require
 from estimators.features import FrameFeatures, remember_wheel_speed
 from estimators.frame import Frame
 from estimators.mass.supervision import MassSupervision, validate_regression, validated_mass_bounds
@@ -74,6 +77,8 @@ class RLSMultipleForgetting(Estimator):
     """
 
     quantity = "mass+slope"
+    requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"mass": TORQUE_BALANCE_SIGNALS,
+                                                             "slope": TORQUE_BALANCE_SIGNALS}
     outputs = ("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "updated", "gated")
 
     def __init__(self, forgetting_mass: float = 0.9995, forgetting_grade: float = 0.95, residual_std: float = 0.3,

@@ -18,6 +18,9 @@ docs/findings/slope_filters.md.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import ClassVar
+
 import numpy as np
 
 from estimators.base import Estimator, require, require_pair
@@ -68,6 +71,9 @@ class GaussianSlopeEstimator(Estimator):
     """
 
     quantity = "slope"
+    #: the dynamic model falls back to the kinematic law (the accelerometer) where its torque or lateral terms are
+    #: missing, so every slope filter needs the accelerometer
+    requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"slope": ("wheel_speed_mps", "accel_long_mps2")}
 
     def __init__(self, process_noise=PAPER_PROCESS_NOISE, measurement_noise=PAPER_MEASUREMENT_NOISE,
                  gate=PAPER_GATE, initial_speed_var: float = 1.0, initial_slope_std_rad: float = 0.05,
@@ -126,7 +132,7 @@ class GaussianSlopeEstimator(Estimator):
 
     def _allocate_gaussian(self, shape: tuple[int, ...]) -> None:
         """``state_`` of shape (5, *shape) with its row views, two step buffers, and the gate and monitor."""
-        self.state_ = np.empty((5,) + shape)
+        self.state_ = np.empty((5, *shape))
         self.v_, self.b_, self.P00_, self.P01_, self.P11_ = self.state_
         self._prior = np.empty_like(self.state_)
         self._posterior = np.empty_like(self.state_)

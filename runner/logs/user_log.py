@@ -12,7 +12,12 @@ How its rows become frames (:class:`estimators.frame.Frame`):
   gear ratio 1 and final drive, driveline efficiency and wheel radius 1 for
   this run, so the estimators' F_t = T·i_g·i_0·η / r_e is exactly F (the
   vehicle file's ``final_drive``, ``driveline_efficiency`` and
-  ``wheel_radius_m`` are then unused: nothing else reads them).
+  ``wheel_radius_m`` are then unused: nothing else reads them).  Without
+  the gear the rotating inertia reflected to the wheels is unknown: the
+  inertias are NaN for this run (the joint EKF then takes m_rot = 0).
+* **Support.** An estimate whose quantity the log's signals do not support
+  (the kind's ``requires``: e.g. no accelerometer for the regressions on
+  a_sen and the slope filters) is NaN (:func:`support_lines` says which).
 
 Scores (when a reference exists): per estimator and quantity over the samples
 at least ``warmup_s`` after the first, the metrics ``estimate`` of
@@ -31,6 +36,7 @@ import pyarrow as pa
 
 from analysis.rundir import estimate_column, parse_column
 from estimators.bank import VariantSpec, default_variants
+from estimators.base import supported_quantities
 from estimators.frame import FLAGS, SIGNALS
 from estimators.registry import create, estimator_class
 from sumo_net.files import write_parquet
@@ -79,7 +85,8 @@ def run_estimators(log: VehicleLog, vehicle: VehicleFile, variants: list[Variant
     mass_true = float(np.nanmean(log.mass_ref_kg)) if log.mass_ref_kg is not None else np.nan
     params = vehicle.vehicle_params(mass_true)
     if log.traction_given:
-        params.update(final_drive=1.0, driveline_efficiency=1.0, wheel_radius_m=1.0)
+        params.update(final_drive=1.0, driveline_efficiency=1.0, wheel_radius_m=1.0, engine_inertia_kgm2=np.nan,
+                      gearbox_inertia_kgm2=np.nan, wheel_inertia_kgm2=np.nan)
     stepper = FrameStepper(vehicle_variants(variants, vehicle), {0: params}, 1)
     intervals = log.sample_intervals_s
     dt = np.r_[np.median(intervals), intervals]
@@ -94,11 +101,31 @@ def run_estimators(log: VehicleLog, vehicle: VehicleFile, variants: list[Variant
     real[gaps + np.arange(len(gaps))] = False
     estimates = {"time_s": log.time_s}
     for spec in stepper.bank.variants:
-        for output, (suffix, scale, _ref, _unit) in ESTIMATE_OUTPUTS.items():
+        missing = supported_quantities(estimator_class(spec.kind), log_signals(log))
+        for output, (suffix, scale, quantity, _unit) in ESTIMATE_OUTPUTS.items():
             column = estimate_column(spec.name, output)
             if column in outputs:
-                estimates[estimate_column(spec.name, suffix)] = outputs[column][real] * scale
+                values = outputs[column][real] * scale
+                estimates[estimate_column(spec.name, suffix)] = np.full_like(values, np.nan) if missing.get(
+                    quantity) else values
     return pd.DataFrame(estimates)
+
+
+def log_signals(log: VehicleLog) -> set[str]:
+    """The frame signals the log measured: those with at least one finite value."""
+    return {name for name, values in log.signals.items() if name in SIGNALS and np.isfinite(values).any()}
+
+
+def support_lines(log: VehicleLog, variants: list[VariantSpec]) -> list[str]:
+    """Per variant: which of its quantities the log's signals support, and what is missing for the others."""
+    present = log_signals(log)
+    lines = []
+    for spec in variants:
+        missing = supported_quantities(estimator_class(spec.kind), present)
+        parts = [quantity if not lack else f"no {quantity} (needs {', '.join(lack)}: NaN)"
+                 for quantity, lack in missing.items()]
+        lines.append(f"  {spec.name}: {', '.join(parts)}")
+    return lines
 
 
 def score_estimates(estimates: pd.DataFrame, log: VehicleLog, warmup_s: float) -> pd.DataFrame | None:
@@ -125,6 +152,7 @@ class EstimateResult:
     """What ``massgrade estimate`` did: the log, the estimates, the scores and where they went."""
 
     log: VehicleLog
+    variants: list[VariantSpec]
     estimates: pd.DataFrame
     scores: pd.DataFrame | None
     out_dir: Path
@@ -136,8 +164,10 @@ class EstimateResult:
             f"{log.source}: {len(log.time_s)} samples over {log.time_s[-1] - log.time_s[0]:.1f} s, "
             f"median interval {np.median(intervals):g} s, {int(log.segment_start.sum()) - 1} gap(s)",
             f"  {'traction_force_n' if log.traction_given else 'engine_torque_nm × gear_ratio'}, acceleration "
-            f"{'derived from speed (no g·sin β)' if log.accel_derived else 'from accel_mps2'}, slope reference "
+            f"{'from accel_mps2' if log.accel_given else 'none (no accel_mps2)'}, slope reference "
             f"{log.slope_reference or 'none'}",
+            "what the log's signals let each estimator estimate:",
+            *support_lines(log, self.variants),
             "last estimates:",
             self.estimates.iloc[-1, 1:].to_frame("last").to_string(float_format=lambda x: f"{x:.4g}"),
         ]
@@ -175,7 +205,8 @@ def estimate_vehicle_log(log_path: str | Path, vehicle_path: str | Path, variant
                        f"--altitude-window-m = {altitude_window_m!r} must be > 0")
     vehicle = read_vehicle_file(vehicle_path)
     log = read_vehicle_log(log_path, vehicle, max_gap_s, altitude_window_m)
-    estimates = run_estimators(log, vehicle, default_variants() if variants is None else variants)
+    variants = default_variants() if variants is None else variants
+    estimates = run_estimators(log, vehicle, variants)
     scores = score_estimates(estimates, log, warmup_s)
     out_dir = Path(out_dir)
     write_parquet(out_dir / "estimates.parquet", pa.Table.from_pandas(estimates, preserve_index=False))
@@ -183,4 +214,4 @@ def estimate_vehicle_log(log_path: str | Path, vehicle_path: str | Path, variant
         write_csv_atomic(scores, out_dir / "scores.csv")
     else:  # an earlier log's scores would pass for this one's
         (out_dir / "scores.csv").unlink(missing_ok=True)
-    return EstimateResult(log, estimates, scores, out_dir)
+    return EstimateResult(log, variants, estimates, scores, out_dir)

@@ -50,12 +50,16 @@ VEHICLE_KEYS: dict[str, tuple[float | None, float, float, str]] = {
     "engine_inertia_kgm2": (None, 0.0, 100.0, "engine with flywheel and clutch J_e, kg·m² (unknown if absent)"),
     "gearbox_inertia_kgm2": (None, 0.0, 100.0, "gearbox input side J_g, kg·m² (unknown if absent)"),
     "wheel_inertia_kgm2": (None, 0.0, 5000.0, "all wheels with tyres J_w, kg·m² (unknown if absent)"),
+    "pitch_stiffness_rad_per_mps2": (None, 0.0, 0.1, "chassis pitch per unit acceleration k_p, rad per m/s² "
+                                     "(unknown if absent)"),
+    "curb_mass_kg": (None, 500.0, 200_000.0, "mass of the empty truck, kg (unknown if absent)"),
 }
 #: Keys that may be zero (the others must be strictly inside their range's lower bound).
 _MAY_BE_ZERO = ("rolling_resistance", "engine_brake_torque_nm", "engine_inertia_kgm2", "gearbox_inertia_kgm2",
-                "wheel_inertia_kgm2")
+                "wheel_inertia_kgm2", "pitch_stiffness_rad_per_mps2")
 #: Vehicle constants an estimator may do without: NaN when the file does not give them.
-_OPTIONAL = ("engine_inertia_kgm2", "gearbox_inertia_kgm2", "wheel_inertia_kgm2")
+_OPTIONAL = ("engine_inertia_kgm2", "gearbox_inertia_kgm2", "wheel_inertia_kgm2", "pitch_stiffness_rad_per_mps2",
+             "curb_mass_kg")
 
 
 @dataclass(frozen=True)

@@ -42,13 +42,13 @@ Reading and checking (:func:`read_vehicle_log`):
   empty frame is stepped just before row k, every estimator holds its state
   there, and row k starts a new wheel-speed difference instead of
   differentiating across the gap.
-* **Acceleration.** Without ``accel_mps2`` it is derived from the speed:
-  ``numpy.gradient(speed, time, edge_order=2)`` on each gap-free segment
-  (second-order central differences on the irregular grid, exact for a
-  quadratic speed; NaN on a segment of fewer than three samples).  Such an
-  acceleration is v̇ only, without the accelerometer's g·sin β: the kinematic
-  slope filters then see a flat road and the mass regression has no grade
-  term — give the accelerometer when the vehicle has one.
+* **Acceleration.** Without ``accel_mps2`` the accelerometer signal is NaN.
+  Nothing is derived in its place: the speed's derivative is v̇ only,
+  without the accelerometer's g·sin β, so slope filters fed it would report
+  a flat road and the mass regressions would have no grade term.  The
+  estimators that need an accelerometer (their ``requires``) then report NaN
+  (:func:`runner.logs.user_log.run_estimators`); ``rls_mf`` and the joint
+  EKF estimate from the torque balance and the wheel speed.
 * **Slope reference from altitude.** With s = ∫v dt (trapezoidal) the
   distance along the road, dh/ds = sin β, so β_ref = asin(Δh / Δs) over a
   window of ``altitude_window_m`` (default 50 m) centred on each sample:
@@ -116,8 +116,9 @@ class VehicleLog:
         Every :data:`~estimators.frame.SIGNALS` and :data:`~estimators.frame.FLAGS` entry.
     traction_given : bool
         The log gave ``traction_force_n`` (mapped as in the module docstring).
-    accel_derived : bool
-        ``accel_mps2`` was absent and derived from the speed.
+    accel_given : bool
+        The log gave ``accel_mps2``; without it the accelerometer signal is NaN (nothing is derived
+        in its place: the speed's derivative lacks the accelerometer's g·sin β).
     segment_start : ndarray of bool (R,)
         Rows that start a gap-free segment (the first row and every row after a gap).
     mass_ref_kg, slope_ref_deg : ndarray (R,) or None
@@ -130,7 +131,7 @@ class VehicleLog:
     time_s: np.ndarray
     signals: dict[str, np.ndarray]
     traction_given: bool
-    accel_derived: bool
+    accel_given: bool
     segment_start: np.ndarray
     mass_ref_kg: np.ndarray | None
     slope_ref_deg: np.ndarray | None
@@ -196,22 +197,13 @@ def _check_time(time_s: np.ndarray, source: str) -> None:
     if (steps <= 0).any():
         row = int(np.flatnonzero(steps <= 0)[0]) + 1
         raise LogError(f"{source}: column 'time_s' is not strictly increasing at row {row} "
-                       f"({time_s[row]:.9g} after {time_s[row - 1]:.9g}); sort the log by time and drop repeated samples")
+                       f"({time_s[row]:.9g} after {time_s[row - 1]:.9g}); sort the log by time and drop repeated "
+                       "samples")
 
 
 def segment_starts(time_s: np.ndarray, max_gap_s: float) -> np.ndarray:
     """True at the first row and at every row more than ``max_gap_s`` after the previous one."""
     return np.r_[True, np.round(np.diff(time_s), TIME_DIGITS) > max_gap_s]
-
-
-def speed_derivative(time_s: np.ndarray, speed_mps: np.ndarray, segment_start: np.ndarray) -> np.ndarray:
-    """dv/dt by ``numpy.gradient(v, t, edge_order=2)`` on each segment (NaN on segments of < 3 samples)."""
-    accel = np.full(time_s.shape, np.nan)
-    bounds = np.r_[np.flatnonzero(segment_start), len(time_s)]
-    for start, end in zip(bounds[:-1], bounds[1:]):
-        if end - start >= 3:
-            accel[start:end] = np.gradient(speed_mps[start:end], time_s[start:end], edge_order=2)
-    return accel
 
 
 def slope_from_altitude(time_s: np.ndarray, speed_mps: np.ndarray, altitude_m: np.ndarray,
@@ -246,7 +238,8 @@ def _has(table: pd.DataFrame, limit: int = 12) -> str:
 
 def _check_layout(table: pd.DataFrame, source: str) -> bool:
     """Refuse a log without rows or without the required columns; True when it gives the engine torque."""
-    needed = f"a log needs {', '.join(REQUIRED_COLUMNS)} and either engine_torque_nm with gear_ratio or traction_force_n"
+    needed = (f"a log needs {', '.join(REQUIRED_COLUMNS)} and either engine_torque_nm with gear_ratio or "
+              "traction_force_n")
     if table.empty:
         raise LogError(f"{source}: the log has no rows, only the header ({_has(table) or 'no columns'}); {needed}")
     missing = [c for c in REQUIRED_COLUMNS if c not in table.columns]
@@ -300,7 +293,7 @@ def read_vehicle_log(path: str | Path, vehicle: VehicleFile, max_gap_s: float | 
     intervals = np.round(np.diff(time_s), TIME_DIGITS)
     max_gap_s = GAP_FACTOR * float(np.median(intervals)) if max_gap_s is None else max_gap_s
     starts = segment_starts(time_s, max_gap_s)
-    accel_derived = "accel_mps2" not in columns
+    accel_given = "accel_mps2" in columns
     n = len(time_s)
     nan = np.full(n, np.nan)
     signals = {
@@ -308,7 +301,7 @@ def read_vehicle_log(path: str | Path, vehicle: VehicleFile, max_gap_s: float | 
         "engine_speed_rpm": nan,
         "gear_ratio": columns["gear_ratio"] if has_torque else np.ones(n),
         "wheel_speed_mps": speed,
-        "accel_long_mps2": speed_derivative(time_s, speed, starts) if accel_derived else columns["accel_mps2"],
+        "accel_long_mps2": columns["accel_mps2"] if accel_given else nan,
         "yaw_rate_radps": columns.get("yaw_rate_radps", nan),
         "steering_angle_rad": columns.get("steer_angle_rad", nan),
         **{name: columns[name] for name in SIGNAL_COLUMNS if name in columns},
@@ -320,5 +313,5 @@ def read_vehicle_log(path: str | Path, vehicle: VehicleFile, max_gap_s: float | 
     elif "altitude_m" in columns:
         slope_reference = "altitude_m"
         slope_ref = slope_from_altitude(time_s, speed, columns["altitude_m"], altitude_window_m)
-    return VehicleLog(source, time_s, signals, not has_torque, accel_derived, starts, columns.get("mass_ref_kg"),
+    return VehicleLog(source, time_s, signals, not has_torque, accel_given, starts, columns.get("mass_ref_kg"),
                       slope_ref, slope_reference)

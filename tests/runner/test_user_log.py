@@ -16,7 +16,7 @@ from runner.logs.export import export_truck, truck_log
 from runner.logs.frames import LogError
 from runner.execute.run import run_experiment
 from runner.logs.user_log import estimate_vehicle_log
-from runner.logs.vehicle_log import slope_from_altitude, speed_derivative
+from runner.logs.vehicle_log import slope_from_altitude
 from runner.logs.vehicle_file import VEHICLE_KEYS, read_vehicle_file
 
 MASS_KG, GRADE_RAD = 9000.0, 0.03
@@ -81,14 +81,18 @@ def test_traction_force_instead_of_torque_gives_the_same_estimates(run_dir, expo
     force = log["engine_torque_nm"] * log["gear_ratio"] * vehicle["final_drive"] * vehicle["driveline_efficiency"] \
         / vehicle["wheel_radius_m"]
     with_force = log.drop(columns=["engine_torque_nm", "gear_ratio"]).assign(traction_force_n=force)
-    by_torque = _estimate(log, vehicle_path, tmp_path / "t").estimates
-    by_force = _estimate(with_force, vehicle_path, tmp_path / "f", name="log.parquet").estimates
+    # the joint EKFs use the gear-dependent rotating inertia, which a log of the force alone does not give
+    joint = [c for c in _estimate(log, vehicle_path, tmp_path / "t").estimates.columns if c.startswith("joint_ekf")]
+    assert joint
+    by_torque = _estimate(log, vehicle_path, tmp_path / "t").estimates.drop(columns=joint)
+    by_force = _estimate(with_force, vehicle_path, tmp_path / "f", name="log.parquet").estimates.drop(columns=joint)
     assert by_force.isna().sum().equals(by_torque.isna().sum())
     pd.testing.assert_frame_equal(by_force, by_torque, rtol=1e-9, atol=1e-9)
 
 
 def _synthetic(times: np.ndarray, vehicle: dict) -> pd.DataFrame:
-    """A truck accelerating at 0.5 m/s² from 4 m/s up a constant 3 % slope (angle), perfect sensors, traction at the wheels."""
+    """A truck accelerating at 0.5 m/s² from 4 m/s up a constant 3 % slope (angle), perfect sensors, traction at
+    the wheels."""
     speed = 4.0 + 0.5 * times
     accel = 0.5 + GRAVITY * np.sin(GRADE_RAD)  # accelerometer: v̇ + g·sin β
     drag = 0.5 * vehicle["air_density_kgpm3"] * vehicle["drag_area_m2"] * speed**2
@@ -119,18 +123,26 @@ def test_irregular_time_uses_each_samples_own_interval(vehicle_toml, tmp_path):
     assert result.log.slope_reference == "altitude_m" and result.log.traction_given
 
 
-def test_without_accelerometer_the_acceleration_is_the_speeds_derivative(vehicle_toml, tmp_path):
+def test_without_accelerometer_nothing_is_fabricated_and_the_report_says_what_is_supported(vehicle_toml, tmp_path):
     rng = np.random.default_rng(5)
     times = np.round(np.cumsum(rng.uniform(0.05, 0.15, 300)), 6)
-    speed = 8.0 + 0.3 * times - 0.004 * times**2
-    starts = np.zeros(len(times), dtype=bool)
-    starts[[0, 150]] = True
-    np.testing.assert_allclose(speed_derivative(times, speed, starts), 0.3 - 0.008 * times, rtol=1e-9)
     log = _synthetic(times, read_vehicle_file(vehicle_toml).values).drop(columns=["accel_mps2"])
-    result = _estimate(log, vehicle_toml, tmp_path, VARIANTS)
-    assert result.log.accel_derived
-    np.testing.assert_allclose(result.log.signals["accel_long_mps2"], 0.5, rtol=1e-9)  # v̇ only, no g·sin β
-    assert "derived from speed" in result.report()
+    variants = [*VARIANTS, VariantSpec("rls_mf", "rls_mf"), VariantSpec("joint_ekf", "joint_ekf")]
+    result = _estimate(log, vehicle_toml, tmp_path, variants)
+    assert not result.log.accel_given and np.isnan(result.log.signals["accel_long_mps2"]).all()
+    est = result.estimates
+    # the regressions on the accelerometer and the slope filters have no support: NaN, not their prior
+    assert est["mffrls.mass_kg"].isna().all() and est["ckf_kinematic_tuned.slope_deg"].isna().all()
+    assert est["imm_ckf_tuned.slope_deg"].isna().all()
+    # the signals support the torque balance with the wheel speed, but a constant acceleration up a constant
+    # slope does not tell mass from slope: the joint EKF reports NaN (its posterior never narrows)
+    assert est["joint_ekf.mass_kg"].isna().all() and est["joint_ekf.slope_deg"].isna().all()
+    assert np.isfinite(est["rls_mf.mass_kg"]).all()      # rls_mf has no such test: its numbers stand
+    report = result.report()
+    assert "acceleration none (no accel_mps2)" in report
+    assert "  mffrls: no mass (needs accel_long_mps2: NaN)" in report
+    assert "  joint_ekf: mass, slope" in report and "  rls_mf: mass, slope" in report
+    assert "  ckf_kinematic_tuned: no slope (needs accel_long_mps2: NaN)" in report
 
 
 def test_a_gap_holds_the_estimators_instead_of_differentiating_across_it(exported, tmp_path):
@@ -140,7 +152,8 @@ def test_a_gap_holds_the_estimators_instead_of_differentiating_across_it(exporte
     with_gap = log[~gap].reset_index(drop=True)
     after = int(np.flatnonzero(with_gap["time_s"] >= 45.0)[0])
     held = _estimate(with_gap, vehicle_path, tmp_path / "g").estimates
-    slopes = [c for c in held.columns if c.endswith(".slope_deg") and not c.startswith("rls_mf")]
+    # (rls_mf and the joint EKFs do not difference the wheel speed; the joint EKFs predict across the gap's Δt)
+    slopes = [c for c in held.columns if c.endswith(".slope_deg") and not c.startswith(("rls_mf", "joint_ekf"))]
     # no wheel-speed difference at the first row after the gap: every slope filter holds there ...
     pd.testing.assert_series_equal(held[slopes].iloc[after], held[slopes].iloc[after - 1], check_names=False)
     # ... and updates again within the next rows (the paper's gate rejects about half of the steps)
@@ -152,7 +165,12 @@ def test_a_gap_holds_the_estimators_instead_of_differentiating_across_it(exporte
     empty[["brake", "shifting"]] = 0
     explicit = pd.concat([with_gap.iloc[:after], empty, with_gap.iloc[after:]], ignore_index=True)
     by_row = _estimate(explicit, vehicle_path, tmp_path / "e", max_gap_s=100.0).estimates
-    pd.testing.assert_frame_equal(by_row.drop(index=after).reset_index(drop=True), held)
+    # (the joint EKFs predict over the first row's Δt after a missing sample: 15 s across the gap, 7.5 s after the
+    # explicit row, so they are compared only where they hold)
+    joint = [c for c in held.columns if c.startswith("joint_ekf")]
+    pd.testing.assert_frame_equal(by_row.drop(index=after).reset_index(drop=True).drop(columns=joint),
+                                  held.drop(columns=joint))
+    np.testing.assert_array_equal(by_row[joint].iloc[:after], held[joint].iloc[:after])
 
 
 def test_slope_reference_from_the_trucks_altitude(run_dir, exported, tmp_path):
@@ -191,7 +209,8 @@ def test_initial_mass_from_the_vehicle_file_is_the_starting_guess(vehicle_toml, 
     (lambda log: log.assign(mass_ref_kg=log["mass_ref_kg"] / 1000), r"looks like tonnes"),
     (lambda log: log.iloc[[0, 2, 1, 3, 4]], r"'time_s' is not strictly increasing at row 2 \(\d+\.\d+ after"),
     (lambda log: log.assign(time_s=np.r_[log["time_s"].iloc[:3], np.nan, log["time_s"].iloc[4:]]), r"'time_s' row 3"),
-    (lambda log: log.assign(speed_mps=["12x", *log["speed_mps"].iloc[1:]]), r"'speed_mps' row 0: '12x' is not a number"),
+    (lambda log: log.assign(speed_mps=["12x", *log["speed_mps"].iloc[1:]]),
+     r"'speed_mps' row 0: '12x' is not a number"),
     (lambda log: log.assign(brake=[7, *log["brake"].iloc[1:]]), r"'brake' row 0: 7 is not 0/1"),
     (lambda log: log.iloc[:1], r"single row"),
 ])
@@ -237,10 +256,11 @@ def test_cli_errors_exit_2_with_the_message(exported, tmp_path, capsys):
     log_path, vehicle_path = exported
     bad_vehicle = tmp_path / "veh.toml"
     bad_vehicle.write_text("initial_mass_kg = 1000.0\n")  # below mffrls's mass bounds
-    assert main(["estimate", str(log_path), "--vehicle", str(bad_vehicle), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    args = ["--out", str(tmp_path / "o")]
+    assert main(["estimate", str(log_path), "--vehicle", str(bad_vehicle), *args]) == EXIT_BAD_INPUT
     assert "initial_mass_kg = 1000.0 does not suit estimator 'ffrls'" in capsys.readouterr().err
     absent = tmp_path / "absent.csv"
-    assert main(["estimate", str(absent), "--vehicle", str(vehicle_path), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    assert main(["estimate", str(absent), "--vehicle", str(vehicle_path), *args]) == EXIT_BAD_INPUT
     assert str(absent) in capsys.readouterr().err
 
 
