@@ -3,15 +3,17 @@
 :mod:`~estimators.mass.ffrls` (FFRLS, the paper's MFFRLS),
 :mod:`~estimators.mass.offset` (MFFRLS with a jointly estimated accelerometer offset),
 :mod:`~estimators.mass.robust` (both with a Huber threshold relative to a running MAD scale),
+:mod:`~estimators.mass.excitation` (MFFRLS on high-pass filtered signals in well-excited windows),
 :mod:`~estimators.mass.rls_mf` (Vahidi et al.'s multiple forgetting of mass and grade),
 all supervised by :mod:`~estimators.mass.supervision`.
 """
 
+from estimators.mass.excitation import ExcitedMFFRLS
 from estimators.mass.ffrls import FFRLS, MFFRLS
 from estimators.mass.offset import MFFRLSOffset
 from estimators.mass.rls_mf import RLSMultipleForgetting
 from estimators.mass.robust import ScaledMFFRLS, ScaledMFFRLSOffset
 from estimators.mass.supervision import MassSupervision
 
-__all__ = ["FFRLS", "MFFRLS", "MFFRLSOffset", "MassSupervision", "RLSMultipleForgetting", "ScaledMFFRLS",
-           "ScaledMFFRLSOffset"]
+__all__ = ["FFRLS", "MFFRLS", "ExcitedMFFRLS", "MFFRLSOffset", "MassSupervision", "RLSMultipleForgetting",
+           "ScaledMFFRLS", "ScaledMFFRLSOffset"]

@@ -1,11 +1,13 @@
-"""MFFRLS with a Huber threshold relative to a running MAD scale: scalar twin, conformance, the scale it tracks."""
+"""MFFRLS with a Huber threshold relative to a running MAD scale, and on high-pass filtered signals: scalar twins,
+conformance, the scale it tracks, the offset the high-pass removes."""
 
 import numpy as np
 import pytest
 
 from estimators.frame import VEHICLE_FIELDS
-from estimators.mass import ScaledMFFRLS, ScaledMFFRLSOffset
+from estimators.mass import ExcitedMFFRLS, ScaledMFFRLS, ScaledMFFRLSOffset
 from estimators.mass.robust import MAD_PER_SIGMA
+from estimators.reference.excitation_loop import ScalarExcitedMFFRLS
 from estimators.reference.robust_loop import ScalarScaledMFFRLS
 from estimators.registry import create
 from estimators.synthetic import paper_truck, synthesize
@@ -38,13 +40,13 @@ def test_scaled_kinds_conform(cls):
     assert "hyperparameters" in check_estimator(cls)
 
 
-def _straight_log(outliers: bool):
+def _straight_log(outliers: bool, accel_noise_std: float = 0.08):
     """A straight road with accelerometer noise σ_a = 0.08 m/s² (|r| ≈ m σ_a |n|, median 0.6745 m σ_a),
     and optionally a 3 m/s² accelerometer outlier every 20th sample."""
     masses = np.array([6000.0, 9000.0, 14000.0, 30000.0])
     log = synthesize(paper_truck(4, masses), 600.0, 0.1, speed=lambda t: 12.0 + 2.0 * np.sin(2 * np.pi * t / 25.0),
                      slope=lambda t: 0.04 * np.sin(2 * np.pi * t / 90.0), curvature=lambda t: 0.0 * t,
-                     accel_noise_std=0.08, seed=2)
+                     accel_noise_std=accel_noise_std, seed=2)
     if outliers:
         log.signals["accel_long_mps2"][::20] += 3.0
     return log
@@ -76,3 +78,38 @@ def test_scale_tracks_the_residual_median_not_its_outliers(kind):
 def test_scaled_rejects_bad_hyperparameters(name, value):
     with pytest.raises(ValueError, match=f"{name}={value}"):
         ScaledMFFRLS(**{name: value})
+
+
+def test_excited_mffrls_equals_scalar_loop(small_log):
+    log = small_log
+    log.signals["accel_long_mps2"][::37] += 0.8
+    log.signals["accel_long_mps2"] += 0.1                     # an offset the high-pass removes
+    log.signals["wheel_speed_mps"][50:60, 1] = np.nan         # a restart of the filters
+    log.signals["brake"][120:135, 0] = True
+    log.signals["active"][100:110, 3] = False
+    est = create("mffrls_excited").bind(log.vehicle)
+    rows = [{f: float(getattr(log.vehicle, f)[i]) for f in VEHICLE_FIELDS} for i in range(log.vehicle.n_slots)]
+    twins = [ScalarExcitedMFFRLS(est.get_params()) for _ in rows]
+    n_updates = 0
+    for k in range(log.n_steps):
+        frame = log.frame(k)
+        out = est.step(frame)
+        for i, twin in enumerate(twins):
+            assert out["updated"][i] == twin.step(frame, i, rows[i]), (k, i)
+            assert out["mass_kg"][i] == pytest.approx(twin.theta, rel=1e-9), (k, i)
+        n_updates += out["updated"].sum()
+    assert 500 < n_updates < 0.9 * log.n_steps * 4      # the excitation gate drops some samples, not all
+
+
+def test_excited_mffrls_is_blind_to_a_constant_offset():
+    log = _straight_log(outliers=False, accel_noise_std=0.02)
+    log.signals["accel_long_mps2"] += 0.15                     # biases plain MFFRLS by about −m b / φ̄
+    excited, plain = create("mffrls_excited").bind(log.vehicle), create("mffrls").bind(log.vehicle)
+    for frame in log.frames():
+        out, ref = excited.step(frame), plain.step(frame)
+    truth = log.vehicle.mass_true_kg
+    assert np.all(np.abs(out["mass_kg"] / truth - 1.0) < 0.05)
+    assert np.all(np.abs(ref["mass_kg"] / truth - 1.0) > 2.0 * np.abs(out["mass_kg"] / truth - 1.0))
+    assert check_estimator(ExcitedMFFRLS)
+    with pytest.raises(ValueError, match="highpass_time_constant_s"):
+        ExcitedMFFRLS(highpass_time_constant_s=0.0)
