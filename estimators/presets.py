@@ -29,6 +29,11 @@ the bench's wheel-speed sensor, derived from the sensor model:
 experiment with the standard sensors: the joint EKFs and ``mffrls_offset``
 with their defaults, ``imm_ckf`` tuned (docs/findings/joint_filter.md).
 
+``"can_only"`` — the joint EKFs for logs without accelerometer, yaw rate
+or steering angle: a slope random walk ten times faster (q_β = 1e-3 rad²/s),
+so that the slope, not the mass, follows the road between the shifts and
+throttle changes that tell them apart.
+
 A plugin class may offer presets of its own in a class attribute
 ``presets = {"name": {hyperparameter: value}}``.
 """
@@ -71,11 +76,14 @@ SLOPE_FILTER_KINDS = ("ckf_kinematic", "ckf_dynamic", "ekf_kinematic", "ekf_dyna
 #: The best measured variant of each kind that has one (module docstring).
 BEST: Mapping[str, Mapping[str, object]] = {"joint_ekf": {}, "joint_ekf_calibrated": {}, "mffrls_offset": {},
                                             "imm_ckf": TUNED_IMM}
+#: The joint EKFs without an accelerometer (module docstring).
+CAN_ONLY_JOINT: Mapping[str, object] = {"process_noise": (1e-2, 1e-3, 1e-8, 1e-9)}
 #: Preset name -> kind -> hyperparameters, for the built-in kinds.
 PRESETS: Mapping[str, Mapping[str, Mapping[str, object]]] = {
     "paper": {kind: defaults for kind, (_cls, defaults) in REGISTRY.items()},
     "tuned": {**{kind: TUNED_SLOPE for kind in SLOPE_FILTER_KINDS}, "imm_ckf": TUNED_IMM},
     "best": BEST,
+    "can_only": {"joint_ekf": CAN_ONLY_JOINT, "joint_ekf_calibrated": CAN_ONLY_JOINT},
 }
 
 

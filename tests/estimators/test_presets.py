@@ -27,7 +27,7 @@ def test_tuned_covers_the_slope_filters_and_paper_every_built_in_kind_with_its_d
     for kind, (cls, defaults) in REGISTRY.items():
         by_preset = create(kind, **preset_params(kind, "paper"))
         assert repr(by_preset) == repr(create(kind)) == repr(cls(**defaults))
-        expected = ["paper"] + [name for name in ("tuned", "best") if kind in PRESETS[name]]
+        expected = ["paper"] + [name for name in ("tuned", "best", "can_only") if kind in PRESETS[name]]
         assert sorted(presets_of(kind)) == sorted(expected)
 
 
