@@ -100,6 +100,7 @@ def test_joint_ekf_reports_nan_where_nothing_supports_an_estimate():
     assert out["lateral_assumed"].sum() == 0
 
 
+@pytest.mark.slow
 def test_joint_ekf_covariance_stays_symmetric_positive_definite_through_faults():
     log = _with_dropouts(_with_driveline(coupled_log(n=4, duration_s=600.0, accel_offset_mps2=0.1)))
     rng = np.random.default_rng(3)
@@ -148,6 +149,7 @@ def _final_masses(est, log):
     return out["mass_kg"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gain_error", [0.06, -0.05])
 def test_calibration_on_an_empty_trip_removes_the_torque_gain_error(gain_error):
     empty, loaded = _trip(np.full(4, 6000.0), gain_error, 1), _trip([9000.0, 12000.0, 15000.0, 8000.0], gain_error, 2)
