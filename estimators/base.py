@@ -30,6 +30,9 @@ Output vocabulary
                           supervision or chi-square innovation gate)
 ``reset``                 bool: the slope filter's divergence monitor
                           re-initialised it from this step's measurement
+``lateral_assumed``       bool: the step's model took the turning terms
+                          (v_y r_z, cornering drag) as zero for want of yaw
+                          rate, steering angle or lateral constants
 ========================  ==================================================
 
 Every array has shape (N,) and is a **fresh array** (a copy of the state),
@@ -65,9 +68,12 @@ OUTPUT_KEYS: dict[str, str] = {
     "updated": "a measurement update was applied this step",
     "gated": "a present measurement was rejected by supervision or chi-square gating",
     "reset": "the divergence monitor re-initialised the slope filter from this step's measurement",
+    "lateral_assumed": "the step's model took the turning terms as zero (no yaw rate, steering or lateral constants)",
 }
+#: The signals every truck's CAN bus carries that the torque balance needs (a kind's ``requires``).
+TORQUE_BALANCE_SIGNALS = ("engine_torque_Nm", "gear_ratio", "wheel_speed_mps")
 #: The outputs that are bool arrays (the others are float64).
-FLAG_OUTPUTS = ("updated", "gated", "reset")
+FLAG_OUTPUTS = ("updated", "gated", "reset", "lateral_assumed")
 
 
 class Estimator(ABC):
@@ -87,6 +93,10 @@ class Estimator(ABC):
     #: Named hyperparameter sets of this class, {preset: {hyperparameter: value}}
     #: (the built-in kinds' presets live in :mod:`estimators.presets`).
     presets: ClassVar[Mapping[str, Mapping[str, object]]] = {}
+    #: Quantity -> the frame signals (:data:`estimators.frame.SIGNALS`) its estimate needs, all of them;
+    #: a log without one of them gives that quantity no support (:func:`supported_quantities`).
+    #: Empty: not declared (every quantity counts as supported).
+    requires: ClassVar[Mapping[str, tuple[str, ...]]] = {}
 
     vehicle_: VehicleParams
 
@@ -137,6 +147,12 @@ class Estimator(ABC):
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
         return f"{type(self).__name__}({args})"
+
+
+def supported_quantities(cls: type[Estimator], signals: set[str]) -> dict[str, tuple[str, ...]]:
+    """Quantity of ``cls`` -> the signals it needs that are not in ``signals`` (empty: supported)."""
+    return {quantity: tuple(s for s in cls.requires.get(quantity, ()) if s not in signals)
+            for quantity in cls.quantity.split("+")}
 
 
 def require(condition: bool, owner: str, name: str, value: object, expected: str) -> None:

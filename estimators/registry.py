@@ -29,7 +29,9 @@ from collections.abc import Mapping
 
 from estimators import plugins
 from estimators.base import Estimator
-from estimators.mass import FFRLS, MFFRLS, MapGradeMFFRLS, MapOffsetMFFRLS, MFFRLSOffset, RLSMultipleForgetting
+from estimators.joint import CalibratedJointEKF, JointEKF
+from estimators.mass import (FFRLS, MFFRLS, ExcitedMFFRLS, MapGradeMFFRLS, MapOffsetMFFRLS, MFFRLSOffset,
+                             RLSMultipleForgetting, ScaledMFFRLS, ScaledMFFRLSOffset)
 from estimators.slope import (PAPER_COMPENSATOR_WEIGHT, PAPER_GATE, PAPER_MEASUREMENT_NOISE, PAPER_PROCESS_NOISE,
                               PAPER_TRANSITION, CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF,
                               MapCKFDynamic, MapCKFKinematic, MapIMMCKF)
@@ -42,12 +44,17 @@ REGISTRY: dict[str, tuple[type[Estimator], dict[str, object]]] = {
     "ffrls": (FFRLS, {"forgetting": 0.9995}),
     "mffrls": (MFFRLS, {"forgetting": 0.9995, "huber_c": 200.0}),
     "mffrls_offset": (MFFRLSOffset, {"forgetting": 0.9995, "huber_c": 200.0}),
+    "mffrls_scaled": (ScaledMFFRLS, {"forgetting": 0.9995, "huber_k": 1.345}),
+    "mffrls_offset_scaled": (ScaledMFFRLSOffset, {"forgetting": 0.9995, "huber_k": 1.345}),
+    "mffrls_excited": (ExcitedMFFRLS, {"forgetting": 0.9995, "huber_c": 200.0}),
     "rls_mf": (RLSMultipleForgetting, {"forgetting_mass": 0.9995, "forgetting_grade": 0.95}),
     "ckf_kinematic": (CKFKinematic, dict(_SLOPE)),
     "ckf_dynamic": (CKFDynamic, dict(_DYNAMIC)),
     "ekf_kinematic": (EKFKinematic, dict(_SLOPE)),
     "ekf_dynamic": (EKFDynamic, dict(_DYNAMIC)),
     "imm_ckf": (IMMCKF, {**_DYNAMIC, "transition": PAPER_TRANSITION}),
+    "joint_ekf": (JointEKF, {}),
+    "joint_ekf_calibrated": (CalibratedJointEKF, {}),
 }
 #: Map-aided kinds: name -> (class, defaults), those of the kind each adds the map to.
 MAP_AIDED: dict[str, tuple[type[Estimator], dict[str, object]]] = {
