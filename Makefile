@@ -25,6 +25,7 @@ test-fast: $(VENV)/.installed
 
 # bench-quick: the estimators on every path (estimate, replay, live loop at N = 48 and 1000, imm_ckf
 # against its filterpy twin), one line each, in a few minutes; the kernels' compile or cache load first.
+# Its last line: analysis time against loop time of a 200-truck, 30-minute run (python -m runner.bench.analysis).
 bench-quick: $(VENV)/.installed
 	$(PY) -m runner.bench.quick
 

@@ -16,14 +16,15 @@
 from estimators.exports import lazy_exports
 
 __all__ = [
-    "CHECKS", "ENTRY_POINT_GROUP", "FLAGS", "FLAG_OUTPUTS", "GRAVITY", "OPTIONAL_SIGNALS", "PRESETS", "REGISTRY",
-    "REQUIRED", "SIGNALS", "SLOPE_FILTER_KINDS", "TRUE_MASS", "TUNED_IMM", "TUNED_SLOPE", "VEHICLE_FIELDS", "Estimator",
-    "EstimatorBank", "EstimatorCheckError", "Frame", "FrameFeatures", "Kind", "PluginError", "VariantSpec",
-    "VehicleParams", "aero_drag", "all_finite", "axle_side_forces", "check_estimator", "cornering_drag", "coupled_log",
-    "create", "default_variants", "estimator_class", "grade_resistance", "installed_kind_names", "is_import_path",
-    "lateral_velocity", "lazy_exports", "longitudinal_acceleration", "paper_truck", "plugin_dirs", "preset_params",
-    "preset_variants", "presets_of", "remember_wheel_speed", "require", "require_pair", "resolve", "rolling_resistance",
-    "rotating_mass", "slip_angle", "specific_force", "synthesize", "use_plugin_dirs", "validate_variants",
+    "CHECKS", "ENTRY_POINT_GROUP", "FLAGS", "FLAG_OUTPUTS", "GRAVITY", "MAP_AIDED", "MAP_SIGNALS", "OPTIONAL_SIGNALS",
+    "PRESETS", "REGISTRY", "REQUIRED", "SIGNALS", "SLOPE_FILTER_KINDS", "TORQUE_BALANCE_SIGNALS", "TRUE_MASS",
+    "TUNED_IMM", "TUNED_SLOPE", "VEHICLE_FIELDS", "Estimator", "EstimatorBank", "EstimatorCheckError", "Frame",
+    "FrameFeatures", "Kind", "PluginError", "SyntheticLog", "VariantSpec", "VehicleParams", "aero_drag", "all_finite",
+    "axle_side_forces", "check_estimator", "cornering_drag", "coupled_log", "create", "default_variants",
+    "estimator_class", "grade_resistance", "installed_kind_names", "is_import_path", "lateral_velocity", "lazy_exports",
+    "longitudinal_acceleration", "paper_truck", "plugin_dirs", "preset_params", "preset_variants", "presets_of",
+    "remember_wheel_speed", "require", "require_pair", "resolve", "rolling_resistance", "rotating_mass", "slip_angle",
+    "specific_force", "supported_quantities", "synthesize", "use_plugin_dirs", "validate_variants",
     "wheel_speed_measurement_noise", "yaw_coupling",
 ]
 
@@ -31,18 +32,23 @@ __getattr__, __dir__ = lazy_exports(__name__, __all__, {
     "estimators.bank": (
         "TRUE_MASS", "EstimatorBank", "VariantSpec", "default_variants", "preset_variants", "validate_variants",
     ),
-    "estimators.base": ("FLAG_OUTPUTS", "Estimator", "all_finite", "require", "require_pair"),
+    "estimators.base": (
+        "FLAG_OUTPUTS", "TORQUE_BALANCE_SIGNALS", "Estimator", "all_finite", "require", "require_pair",
+        "supported_quantities",
+    ),
     "estimators.features": ("FrameFeatures", "remember_wheel_speed"),
-    "estimators.frame": ("FLAGS", "OPTIONAL_SIGNALS", "SIGNALS", "VEHICLE_FIELDS", "Frame", "VehicleParams"),
+    "estimators.frame": (
+        "FLAGS", "MAP_SIGNALS", "OPTIONAL_SIGNALS", "SIGNALS", "VEHICLE_FIELDS", "Frame", "VehicleParams",
+    ),
     "estimators.plugins": ("ENTRY_POINT_GROUP", "PluginError", "is_import_path", "plugin_dirs", "use_plugin_dirs"),
     "estimators.presets": (
         "PRESETS", "SLOPE_FILTER_KINDS", "TUNED_IMM", "TUNED_SLOPE", "preset_params", "presets_of",
         "wheel_speed_measurement_noise",
     ),
     "estimators.registry": (
-        "REGISTRY", "REQUIRED", "Kind", "create", "estimator_class", "installed_kind_names", "resolve",
+        "MAP_AIDED", "REGISTRY", "REQUIRED", "Kind", "create", "estimator_class", "installed_kind_names", "resolve",
     ),
-    "estimators.synthetic": ("coupled_log", "paper_truck", "synthesize"),
+    "estimators.synthetic": ("SyntheticLog", "coupled_log", "paper_truck", "synthesize"),
     "estimators.testing": ("CHECKS", "EstimatorCheckError", "check_estimator"),
     "estimators.vehicle_dynamics": (
         "GRAVITY", "aero_drag", "axle_side_forces", "cornering_drag", "grade_resistance", "lateral_velocity",

@@ -36,9 +36,14 @@ SIGNALS: tuple[str, ...] = (
     "lat_accel_mps2",
     "gnss_speed_mps",
     "gnss_altitude_m",
+    "map_grade_rad",
+    "map_grade_std_rad",
 )
 #: Signals a sensor set may lack entirely; they may be omitted when constructing a :class:`Frame` (then NaN).
-OPTIONAL_SIGNALS: tuple[str, ...] = ("lat_accel_mps2", "gnss_speed_mps", "gnss_altitude_m")
+OPTIONAL_SIGNALS: tuple[str, ...] = ("lat_accel_mps2", "gnss_speed_mps", "gnss_altitude_m", "map_grade_rad",
+                                     "map_grade_std_rad")
+#: The optional signals from a grade map rather than a sensor (NaN in a run without ``[estimation] grade_map``).
+MAP_SIGNALS: tuple[str, ...] = ("map_grade_rad", "map_grade_std_rad")
 #: Names of the per-slot boolean flags of a frame.
 FLAGS: tuple[str, ...] = ("brake", "shifting")
 
@@ -57,11 +62,14 @@ VEHICLE_FIELDS: tuple[str, ...] = (
     "engine_inertia_kgm2",
     "gearbox_inertia_kgm2",
     "wheel_inertia_kgm2",
+    "pitch_stiffness_rad_per_mps2",
+    "curb_mass_kg",
 )
 #: Vehicle constants an estimator may do without (the turning model's lateral constants, the
 #: rotating inertias); they may be omitted when constructing :class:`VehicleParams` and are then NaN.
 OPTIONAL_FIELDS: tuple[str, ...] = ("wheelbase_m", "cog_to_front_axle_m", "cornering_coefficient",
-                                    "engine_inertia_kgm2", "gearbox_inertia_kgm2", "wheel_inertia_kgm2")
+                                    "engine_inertia_kgm2", "gearbox_inertia_kgm2", "wheel_inertia_kgm2",
+                                    "pitch_stiffness_rad_per_mps2", "curb_mass_kg")
 
 
 @dataclass
@@ -98,6 +106,11 @@ class Frame:
         GNSS speed over ground (horizontal), m/s; NaN between fixes or without GNSS.
     gnss_altitude_m : ndarray, shape (N,), optional
         GNSS altitude, m; NaN between fixes or without GNSS.
+    map_grade_rad : ndarray, shape (N,), optional
+        Slope of the road under the truck from a grade map (a prior, not a
+        measurement of this truck), rad, positive uphill; NaN off the map.
+    map_grade_std_rad : ndarray, shape (N,), optional
+        The map's stated standard deviation of that slope, rad (NaN off the map).
     brake : ndarray of bool, shape (N,)
         Brake switch (service brake applied).
     shifting : ndarray of bool, shape (N,)
@@ -119,6 +132,8 @@ class Frame:
     lat_accel_mps2: np.ndarray | None = None
     gnss_speed_mps: np.ndarray | None = None
     gnss_altitude_m: np.ndarray | None = None
+    map_grade_rad: np.ndarray | None = None
+    map_grade_std_rad: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in OPTIONAL_SIGNALS:
@@ -184,6 +199,12 @@ class VehicleParams:
     engine_inertia_kgm2, gearbox_inertia_kgm2, wheel_inertia_kgm2 : ndarray, shape (N,), optional
         Rotating inertias J_e, J_g, J_w, kg·m², for the gear-dependent
         equivalent mass of :func:`estimators.vehicle_dynamics.rotating_mass`.
+    pitch_stiffness_rad_per_mps2 : ndarray, shape (N,), optional
+        Chassis pitch per unit longitudinal acceleration k_p (nose up under
+        acceleration), rad per m/s²: it tilts a body-fixed accelerometer by
+        k_p·v̇_x, so that it reads about g·k_p·v̇_x more.
+    curb_mass_kg : ndarray, shape (N,), optional
+        Mass of the empty truck, kg (the lower bound of every trip's mass).
     """
 
     final_drive: np.ndarray
@@ -199,6 +220,8 @@ class VehicleParams:
     engine_inertia_kgm2: np.ndarray | None = None
     gearbox_inertia_kgm2: np.ndarray | None = None
     wheel_inertia_kgm2: np.ndarray | None = None
+    pitch_stiffness_rad_per_mps2: np.ndarray | None = None
+    curb_mass_kg: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in OPTIONAL_FIELDS:
@@ -224,9 +247,9 @@ class VehicleParams:
             getattr(self, name)[slots] = value
 
     def tractive_force(self, engine_torque_Nm: np.ndarray, gear_ratio: np.ndarray) -> np.ndarray:
-        """Wheel tractive force from engine torque T, F = T·i_g·i_0·η / r_e, N.
+        """Wheel tractive force from engine torque, F = T·i_g·i_0·η / r_e, N.
 
-        See :func:`vehicle_dynamics.tractive_force`.
+        (:func:`estimators.vehicle_dynamics.tractive_force`)
         """
         return tractive_force(engine_torque_Nm, gear_ratio, self.final_drive, self.driveline_efficiency,
                               self.wheel_radius_m)

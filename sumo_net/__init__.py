@@ -29,9 +29,9 @@ from sumo_net.fleet import (
 from sumo_net.fleet_spec import FLEET_KEYS, DriverSpec, FleetSpec
 from sumo_net.layout import Layout
 from sumo_net.lookup import TruthLookup
-from sumo_net.netbuild import run_netconvert, sumo_binary
+from sumo_net.netbuild import node_line, run_netconvert, sumo_binary
 from sumo_net.profile import VerticalProfile
-from sumo_net.scenario import Scenario, build_scenario
+from sumo_net.scenario import Scenario, build_scenario, write_sumocfg
 from sumo_net.show import show_scenario
 from sumo_net.spec import ROUTE_CLASSES, NetworkSpec
 from sumo_net.summary import format_table, geometry_summary
@@ -43,7 +43,8 @@ __all__ = [
     "FLEET_KEYS", "MIN_TRUCK_RADIUS_M", "RIGID_6T", "ROUTE_CLASSES", "SUMO_ENERGY_AIR_DENSITY", "TRACTOR_40T",
     "TRUCK_CLASSES", "Alignment", "DriverSpec", "FleetEntry", "FleetSpec", "Layout", "NetworkSpec", "Scenario",
     "TruckClass", "TruthLookup", "UserNetworkSpec", "VerticalProfile", "build_scenario", "draw_fleet", "element_pieces",
-    "energy_params", "format_table", "geometry_summary", "load_user_network", "read_fleet", "run_netconvert",
-    "scenario_for", "show_scenario", "sumo_binary", "trip_vehicle_id", "write_atomically", "write_csv_atomic",
-    "write_figure_png", "write_json", "write_parquet", "write_routes", "write_text_atomic",
+    "energy_params", "format_table", "geometry_summary", "load_user_network", "node_line", "read_fleet",
+    "run_netconvert", "scenario_for", "show_scenario", "sumo_binary", "trip_vehicle_id", "write_atomically",
+    "write_csv_atomic", "write_figure_png", "write_json", "write_parquet", "write_routes", "write_sumocfg",
+    "write_text_atomic",
 ]

@@ -10,8 +10,8 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from collections.abc import Callable, Sequence
 from typing import Any
-from collections.abc import Callable
 
 import pandas as pd
 import pyarrow as pa
@@ -57,9 +57,19 @@ def write_csv_atomic(frame: pd.DataFrame, path: Path, float_format: str = "%.10g
     return write_text_atomic(path, frame.to_csv(index=False, float_format=float_format, lineterminator="\n"))
 
 
-def write_parquet(path: Path, table: pa.Table, **options: Any) -> Path:
-    """Write an Arrow table to parquet atomically (``options``: keywords of ``pyarrow.parquet.write_table``)."""
-    return write_atomically(path, lambda tmp: pq.write_table(table, tmp, **options))
+def write_parquet(path: Path, table: pa.Table, row_group_sizes: Sequence[int] | None = None, **options: Any) -> Path:
+    """Write an Arrow table to parquet atomically (``options``: keywords of ``pyarrow.parquet.write_table``); with
+    ``row_group_sizes`` (rows, summing to the table's) one row group of each length, in order."""
+    if row_group_sizes is None:
+        return write_atomically(path, lambda tmp: pq.write_table(table, tmp, **options))
+
+    def write(tmp: Path) -> None:
+        with pq.ParquetWriter(tmp, table.schema, **options) as writer:
+            offset = 0
+            for size in row_group_sizes:
+                writer.write_table(table.slice(offset, size), row_group_size=size)
+                offset += size
+    return write_atomically(path, write)
 
 
 def write_json(path: Path, data: Any) -> Path:

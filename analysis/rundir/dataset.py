@@ -24,7 +24,8 @@ from analysis.rundir.layout import (
     BATCH_FILE, DATASET_DIR, DATASET_TABLES, RUN_COLUMN, SUMMARY_FILE, dataset_part_name, dataset_partition,
 )
 from analysis.rundir.records import read_batch_record
-from analysis.rundir.runs import chunk_paths, load_summary
+from analysis.rundir.runs import load_summary
+from analysis.rundir.steps import chunk_paths
 
 _PARTITIONING = ds.partitioning(pa.schema([(RUN_COLUMN, pa.string())]), flavor="hive")
 
@@ -96,8 +97,8 @@ def _read(dataset: ds.Dataset, columns: list[str] | None, runs: list[str] | None
     if columns is not None:
         unknown = [c for c in columns if c not in names]
         if unknown:
-            raise ValueError(f"{batch_dir}: no column {unknown[0]!r} in the batch dataset "
-                             f"(columns: {', '.join(names)})")
+            raise ValueError(
+                f"{batch_dir}: no column {unknown[0]!r} in the batch dataset (columns: {', '.join(names)})")
         columns = [RUN_COLUMN, *(c for c in columns if c != RUN_COLUMN)]
     else:
         columns = [RUN_COLUMN, *(c for c in names if c != RUN_COLUMN)]

@@ -1,5 +1,6 @@
 """Benchmarks (make bench): estimators, the fleet loop, batch speed-up and peak memory.
 
+:mod:`~runner.bench.analysis`: analysis time against loop time (a line of ``make bench-quick``)
 :mod:`~runner.bench.batch`: speed-up of a batch on 2 worker processes against 1
 :mod:`~runner.bench.estimators`: truck-steps/s of every estimator against its per-truck reference
 :mod:`~runner.bench.loop`: truck-steps/s of the estimators and of the whole loop
@@ -7,7 +8,8 @@
 :mod:`~runner.bench.quick`: ``make bench-quick``: the estimators on every path, one line each
 """
 
+from runner.bench.analysis import analysis_line, bench_analysis
 from runner.bench.loop import TRUCKS_PER_LOOP
 from runner.bench.memory import measure, memory_experiment
 
-__all__ = ["TRUCKS_PER_LOOP", "measure", "memory_experiment"]
+__all__ = ["TRUCKS_PER_LOOP", "analysis_line", "bench_analysis", "measure", "memory_experiment"]

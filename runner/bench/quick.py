@@ -8,6 +8,7 @@ its own line, so that no timing below includes it), then::
     N=48 bare=… full=… ratio=…
     N=1000 bare=… full=… ratio=…
     estimator=imm_ckf N=1000 truck_steps_per_s=… reference=… speedup=…
+    analysis trucks=200 sim_s=1800 loop_s=… analysis_s=… ratio=… scores_s=… report_s=… cpu_ratio=…
 
 * ``estimate``: :func:`runner.logs.user_log.estimate_vehicle_log` on a
   parquet log of 864 000 samples (reading, estimating, writing), per second
@@ -18,6 +19,8 @@ its own line, so that no timing below includes it), then::
 * ``N=…``: :func:`runner.bench.loop.bench_loop`.
 * ``estimator=imm_ckf``: :func:`runner.bench.estimators.run_benchmark` at
   N = 1000 against the filterpy twin.
+* ``analysis``: :func:`runner.bench.analysis.bench_analysis`, the analysis of a 200-truck,
+  30-minute run against its loop (the longest part; ``--no-analysis`` leaves it out).
 
 The machine is noisy: compare ratios, not absolute rates, between runs.
 Indented lines before the results say what each took.
@@ -39,6 +42,7 @@ from estimators.bank import default_variants
 from estimators.kernels import backend
 from estimators.kernels.warm import warm_up
 from estimators.synthetic import paper_truck, synthesize
+from runner.bench.analysis import analysis_line, bench_analysis
 from runner.bench.estimators import run_benchmark
 from runner.bench.loop import bench_loop
 from runner.execute.replay import replay_run
@@ -102,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     """Warm the kernels up, then print the lines of the module docstring."""
     parser = argparse.ArgumentParser(prog="python -m runner.bench.quick", description=__doc__.splitlines()[0])
     parser.add_argument("--loop-steps", type=int, default=300, help="timed steps per loop phase")
+    parser.add_argument("--no-analysis", dest="analysis", action="store_false",
+                        help="leave out the analysis line (its 200-truck, 30-minute run takes the longest)")
     args = parser.parse_args(argv)
     warm = warm_up()
     print(f"kernels backend={backend()} warm_up_s={warm.seconds:.2f} cache_hits={warm.cache_hits} "
@@ -118,7 +124,10 @@ def main(argv: list[str] | None = None) -> int:
     for r in loops:
         print(f"N={r['N']} bare={r['bare']:.0f} full={r['full']:.0f} ratio={r['ratio']:.2f}")
     print(f"estimator=imm_ckf N=1000 truck_steps_per_s={imm['truck_steps_per_s']:.3g} reference={imm['reference']:.3g} "
-          f"speedup={imm['speedup']:.3g}")
+          f"speedup={imm['speedup']:.3g}", flush=True)
+    if args.analysis:
+        with tempfile.TemporaryDirectory(prefix="massgrade-bench-analysis-") as tmp:
+            print(analysis_line(bench_analysis(Path(tmp))))
     return 0
 
 

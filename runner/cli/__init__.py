@@ -1,6 +1,7 @@
 """The massgrade command line: one module per command group, assembled in main.
 
 :mod:`~runner.cli.batch`: ``massgrade batch``
+:mod:`~runner.cli.budget`: ``massgrade budget``
 :mod:`~runner.cli.estimators`: ``massgrade estimators``: every kind, its quantity, hyperparameters and origin
 :mod:`~runner.cli.exit_codes`: the command line's exit codes
 :mod:`~runner.cli.init`: ``massgrade init``: the built-in default experiment, commented

@@ -6,6 +6,7 @@ See :mod:`analysis.rundir.layout` for the layout of the directory written here.
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +23,7 @@ from runner.experiment.schema import Experiment
 from runner.sim.loop import LoopOutcome, simulate
 from runner.truck.vehicle import nominal_vehicle
 from sumo_net.fleet import FleetEntry, read_fleet
+from runner.sim.grade_lookup import GradeMapLookup
 from sumo_net.scenario import Scenario
 from sumo_net.user_scenario import scenario_for
 
@@ -63,6 +65,15 @@ def write_run_report(run_dir: Path, progress: bool) -> list[Path]:
     return files
 
 
+def write_run_budget(run_dir: Path, progress: bool) -> list[Path]:
+    """The error budget of a finished run (:func:`runner.execute.budget.error_budget`) into ``RUN_DIR/budget/``."""
+    from analysis.report.budget import BUDGET_DIR, write_budget
+    from runner.execute.budget import error_budget
+
+    budget = error_budget(run_dir, workers=min(4, os.cpu_count() or 1), progress=progress)
+    return write_budget(budget.table, run_dir / BUDGET_DIR, read_experiment(run_dir)["run_id"])
+
+
 def truck_table(fleet: dict[str, FleetEntry]) -> pa.Table:
     """One row per trip of every truck: identity, trip, class, route, load, true mass and the estimators' constants."""
     rows = []
@@ -99,6 +110,7 @@ def _experiment_record(experiment: Experiment) -> dict:
         "faults": [dataclasses.asdict(f) for f in experiment.faults],
         "driver": dataclasses.asdict(experiment.driver),
         "sensors": dataclasses.asdict(experiment.sensors),
+        **({"estimation": dataclasses.asdict(experiment.estimation)} if experiment.estimation.grade_map else {}),
     }
 
 
@@ -142,14 +154,16 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
     if resume:
         recorded = read_experiment(run_dir)["run_id"]
         if recorded != experiment.run_id:
-            raise ValueError(f"{run_dir}: holds run {recorded}, not {experiment.run_id}: "
-                             "cannot resume it with this experiment")
+            raise ValueError(f"{run_dir}: holds run {recorded}, not {experiment.run_id}: cannot resume it with this "
+                             "experiment")
         scenario = Scenario.from_dir(run_dir / SCENARIO_DIR)
     else:
         run_dir.mkdir(parents=True, exist_ok=True)
         remove_results(run_dir)  # an earlier run's: not this one's until it ends
         write_experiment(run_dir, _experiment_record(experiment))
         scenario = prepare_scenario(experiment, run_dir)
+        if experiment.estimation.grade_map:
+            GradeMapLookup.read(experiment.estimation.grade_map).check_edges(scenario.net_file)
     fleet = read_fleet(scenario.route_file)
     if not resume:
         write_trucks(run_dir, truck_table(fleet))
@@ -157,6 +171,8 @@ def run_experiment(experiment: Experiment, run_dir: Path, progress: bool = True,
     write_run_record(run_dir, run_record(experiment, outcome))
     summary = summarize_run(run_dir)
     write_summary(run_dir, summary)
+    if experiment.run.budget and not outcome.interrupted:
+        write_run_budget(run_dir, progress)
     report = write_run_report(run_dir, progress) if experiment.run.report and not outcome.interrupted else []
     return RunResult(run_dir, experiment.run_id, outcome, summary, fleet_table(summary), report)
 

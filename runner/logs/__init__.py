@@ -13,9 +13,9 @@ from runner.logs.frames import FrameStepper, LogError
 from runner.logs.log_file import read_table
 from runner.logs.user_log import estimate_vehicle_log
 from runner.logs.vehicle_file import VEHICLE_KEYS, read_vehicle_file
-from runner.logs.vehicle_log import read_vehicle_log, slope_from_altitude, speed_derivative
+from runner.logs.vehicle_log import read_vehicle_log, slope_from_altitude
 
 __all__ = [
     "VEHICLE_KEYS", "FrameStepper", "LogError", "estimate_vehicle_log", "export_truck", "read_table",
-    "read_vehicle_file", "read_vehicle_log", "slope_from_altitude", "speed_derivative", "truck_log",
+    "read_vehicle_file", "read_vehicle_log", "slope_from_altitude", "truck_log",
 ]

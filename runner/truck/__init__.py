@@ -18,13 +18,16 @@ from runner.truck.energy import ENERGY_EMISSION_CLASS, traction_force_from_sumo_
 from runner.truck.faults import FaultInjector, FaultSpec, paper_faults
 from runner.truck.lateral import LateralModel, LateralState, heading_from_sumo_angle
 from runner.truck.plant import PlantState, TruckPlant
-from runner.truck.sensor_config import CHANNEL_SWITCHES, POSITIVE_FIELDS, PRESETS, SensorConfig
+from runner.truck.sensor_config import (
+    CHANNEL_SWITCHES, ERROR_GROUPS, GROUP_CHANNEL, NOT_ERRORS, POSITIVE_FIELDS, PRESETS, SensorConfig,
+    error_source_fields, with_errors,
+)
 from runner.truck.sensors import SensorSuite
 from runner.truck.vehicle import nominal_vehicle
 
 __all__ = [
-    "CHANNEL_SWITCHES", "ENERGY_EMISSION_CLASS", "POSITIVE_FIELDS", "PRESETS", "DriverExcitation", "DriverModel",
-    "FaultInjector", "FaultSpec", "LateralModel", "LateralState", "PlantState", "SensorConfig", "SensorSuite",
-    "TruckPlant", "heading_from_sumo_angle", "nominal_vehicle", "paper_faults", "traction_force_from_sumo_N",
-    "wheel_power_from_sumo_W",
+    "CHANNEL_SWITCHES", "ENERGY_EMISSION_CLASS", "ERROR_GROUPS", "GROUP_CHANNEL", "NOT_ERRORS", "POSITIVE_FIELDS",
+    "PRESETS", "DriverExcitation", "DriverModel", "FaultInjector", "FaultSpec", "LateralModel", "LateralState",
+    "PlantState", "SensorConfig", "SensorSuite", "TruckPlant", "error_source_fields", "heading_from_sumo_angle",
+    "nominal_vehicle", "paper_faults", "traction_force_from_sumo_N", "wheel_power_from_sumo_W", "with_errors",
 ]

@@ -233,7 +233,7 @@ def test_bias_map_and_mass_map(tiny_run, tmp_path):
     counts = write_maps(tiny_run, tmp_path, metric="n_trucks", per_estimator=True)  # a count: one panel, no copies
     assert [p.name for p in counts[:2]] == ["network_slope_n_trucks.png", "network_slope_n_trucks_detail.png"]
     assert not list(tmp_path.glob("network_slope_n_trucks_imm_ckf*.png"))
-    # the report's call: no copy per estimator
+    # the report's: no copy per estimator
     named = write_maps(tiny_run, tmp_path, ["imm_ckf"], metric="median_truck_p95")
     assert [p.name for p in named[:2]] == ["network_slope_median_truck_p95.png",
                                            "network_slope_median_truck_p95_detail.png"]
@@ -286,7 +286,7 @@ def test_cli_map_prints_the_edge_table_and_exits_2_on_bad_input(tiny_run, tmp_pa
 
 @pytest.mark.sumo
 def test_a_run_read_one_truck_at_a_time_maps_to_the_same_tables(tiny_run, tiny_map, tmp_path, monkeypatch):
-    monkeypatch.setattr("analysis.rundir.runs.MAX_ROWS_PER_GROUP", 1)  # every truck a group of its own
+    monkeypatch.setattr("analysis.rundir.steps.MAX_ROWS_PER_GROUP", 1)  # every truck a group of its own
     grouped = run_map(tiny_run, estimators=ESTIMATORS, out_dir=tmp_path)
     assert len(read_scored(tiny_run, []).steps["truck_id"].unique()) >= 3
     for name in ("edges", "route_edges", "segments"):

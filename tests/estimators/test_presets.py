@@ -23,11 +23,18 @@ def test_the_tuned_measurement_noise_is_its_derivation_to_six_digits():
 def test_tuned_covers_the_slope_filters_and_paper_every_built_in_kind_with_its_defaults():
     assert PRESETS["tuned"] == {**{kind: TUNED_SLOPE for kind in SLOPE_FILTER_KINDS}, "imm_ckf": TUNED_IMM}
     assert TUNED_IMM == {**TUNED_SLOPE, "transition": ((0.995, 0.005), (0.005, 0.995))}
-    assert set(PRESETS["paper"]) == set(REGISTRY)
+    assert set(PRESETS["paper"]) == set(REGISTRY)  # the map-aided kinds: estimators.presets.MAP_AIDED_PRESETS
     for kind, (cls, defaults) in REGISTRY.items():
         by_preset = create(kind, **preset_params(kind, "paper"))
         assert repr(by_preset) == repr(create(kind)) == repr(cls(**defaults))
-        assert sorted(presets_of(kind)) == (["paper", "tuned"] if kind in PRESETS["tuned"] else ["paper"])
+        expected = ["paper"] + [name for name in ("tuned", "best", "can_only") if kind in PRESETS[name]]
+        assert sorted(presets_of(kind)) == sorted(expected)
+
+
+def test_best_names_the_joint_filters_the_offset_regression_and_the_tuned_imm():
+    assert PRESETS["best"] == {"joint_ekf": {}, "joint_ekf_calibrated": {}, "mffrls_offset": {}, "imm_ckf": TUNED_IMM}
+    assert [v.name for v in preset_variants("best")] == ["joint_ekf_best", "joint_ekf_calibrated_best",
+                                                         "mffrls_offset_best", "imm_ckf_best"]
 
 
 def test_explicit_params_override_single_keys_of_the_preset():
