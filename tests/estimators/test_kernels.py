@@ -10,6 +10,7 @@ import estimators.kernels as kernels
 from estimators.bank import EstimatorBank, VariantSpec, default_variants, preset_variants
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
 from estimators.kernels import using
+from estimators.kernels.families import FAMILY_OF
 from estimators.kernels.plan import KernelPlan, rows_supported
 from estimators.mass import MFFRLS
 from estimators.presets import TUNED_IMM, TUNED_SLOPE
@@ -33,6 +34,8 @@ EXTRA_VARIANTS = [
     VariantSpec("rls_mf_fast", "rls_mf", {"forgetting_mass": 0.99, "gate_brake": False}),
 ]
 VARIANTS = default_variants() + preset_variants("tuned") + EXTRA_VARIANTS
+#: The variants whose kinds have kernels (the others run their numpy step inside a compiled bank).
+COMPILED_VARIANTS = [v for v in VARIANTS if REGISTRY[v.kind][0] in FAMILY_OF]
 
 
 def _realistic_log(n=6, duration_s=80.0, seed=3):
@@ -89,8 +92,8 @@ def test_a_bank_of_every_kind_and_branch_steps_bit_identically_on_both_paths():
 
 def test_variants_of_a_family_are_stepped_in_one_kernel_call():
     log = _realistic_log(duration_s=45.0)
-    bank = EstimatorBank(VARIANTS).bind(log.vehicle)
-    plan = KernelPlan(bank.estimators_, {v.name: v.mass_source for v in VARIANTS})
+    bank = EstimatorBank(COMPILED_VARIANTS).bind(log.vehicle)
+    plan = KernelPlan(bank.estimators_, {v.name: v.mass_source for v in COMPILED_VARIANTS})
     families = {group.family.name: len(group.names) for group in plan.mass_groups + plan.slope_groups}
     assert families == {"rls": 4, "offset": 2, "rls_mf": 2, "filter": 11, "imm": 4} and plan.all_compiled
     for group in plan.mass_groups + plan.slope_groups:  # one parameter per documented kernel column
@@ -152,7 +155,7 @@ def test_whole_series_rows_equal_the_frame_by_frame_reference_across_admissions_
     outputs = {}
     for backend in ("numpy", "numba"):
         with using(backend):
-            stepper = FrameStepper(VARIANTS, vehicles, 6)
+            stepper = FrameStepper(COMPILED_VARIANTS, vehicles, 6)
             assert rows_supported(stepper.bank)
             parts = [stepper.step_rows(t[a:b], 0.1, slot[a:b], truck[a:b], {k: v[a:b] for k, v in signals.items()})
                      for a, b in ((0, halves), (halves, len(t)))]

@@ -141,7 +141,7 @@ def test_the_kinds_listing_shows_the_users_estimator_of_the_file(workdir, capsys
     assert lines[0] == "ffrls  (mass; built-in; presets: paper)"
     assert f"{PLUGIN}  (slope; import path; presets: none)" in lines
     assert lines[lines.index(f"{PLUGIN}  (slope; import path; presets: none)") + 1] == "    time_constant_s = 2.0"
-    assert "imm_ckf  (slope; built-in; presets: paper, tuned)" in lines
+    assert "imm_ckf  (slope; built-in; presets: best, paper, tuned)" in lines
 
 
 @pytest.mark.sumo
@@ -168,4 +168,4 @@ def test_a_kind_that_does_not_load_is_one_line_naming_file_table_and_cause(workd
     listing = capsys.readouterr()
     where = "" if kind == "raising_cli_kind" else f"{path}: [[estimators]] #3 ('smoothed'): "
     assert listing.err == f"massgrade: error: {where}{message}\n"
-    assert "imm_ckf  (slope; built-in; presets: paper, tuned)" in listing.out.splitlines()
+    assert "imm_ckf  (slope; built-in; presets: best, paper, tuned)" in listing.out.splitlines()
