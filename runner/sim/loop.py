@@ -38,7 +38,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import libsumo
 import numpy as np
@@ -269,8 +269,11 @@ class FleetLoop:
         libsumo.vehicle.add(nxt.vehicle_id, nxt.route, typeID=f"vt_{nxt.vehicle_id}",
                             depart=f"{now_s + self.turnaround_s:.2f}", departLane="best", departSpeed="max")
 
-    def step(self, step_index: int) -> None:
-        """Advance SUMO by one step and push every truck through the pipeline."""
+    def step(self, step_index: int) -> dict[str, dict[str, np.ndarray]]:
+        """Advance SUMO by one step and push every truck through the pipeline; the step's estimates.
+
+        The estimates are variant -> output -> (capacity,) array (:meth:`estimators.bank.EstimatorBank.step`).
+        """
         c, dt = self.components, self.step_s
         libsumo.simulationStep()
         t = libsumo.simulation.getTime()
@@ -298,6 +301,7 @@ class FleetLoop:
             chunk_done = self.recorder.add(t, active, self._codes, reading.edge_code, values)
             if chunk_done and self.checkpoints and time.monotonic() - self._last_checkpoint >= self.checkpoint_every_s:
                 self.checkpoint(step_index)
+        return estimates
 
     def restart_checkpoint_clock(self) -> None:
         """Count ``checkpoint_every_s`` from now (after resuming in a new process)."""
@@ -321,6 +325,7 @@ def simulate(
     run_dir: Path,
     progress: bool = True,
     resume: bool = False,
+    on_step: Callable[[FleetLoop, dict], None] | None = None,
 ) -> LoopOutcome:
     """Drive the scenario for the experiment's duration (or until every truck has arrived).
 
@@ -338,6 +343,10 @@ def simulate(
     resume : bool
         Continue from the run's latest checkpoint (:func:`runner.sim.checkpoints.resume_loop`)
         instead of starting over; the result equals an uninterrupted run.
+    on_step : callable, optional
+        ``on_step(loop, estimates)`` after every step, with the step's
+        estimates (:meth:`FleetLoop.step`): a hook for checks on the live state
+        (:mod:`runner.bench.soak`); it must not change either.
 
     Returns
     -------
@@ -358,7 +367,9 @@ def simulate(
     try:
         with stop_on_signals() as stop:
             for step in range(first, cfg.n_steps):
-                loop.step(step)
+                estimates = loop.step(step)
+                if on_step is not None:
+                    on_step(loop, estimates)
                 if step % 50 == 0:
                     bar.set_postfix_str(f"t={(step + 1) * cfg.step_s:.0f}s trucks={len(loop.slots)}", refresh=False)
                     bar.update(step + 1 - bar.n)
