@@ -66,12 +66,16 @@ class VariantSpec:
     @classmethod
     def from_dict(cls, table: Mapping[str, object], where: str = "[[estimators]]") -> "VariantSpec":
         """From an experiment table {name, kind, preset?, params?, mass_source?}; ValueError names bad keys."""
+        if not isinstance(table, Mapping):
+            raise ValueError(f"{where} = {table!r} must be a table {{name = ..., kind = ...}}")
         unknown = sorted(set(table) - set(VARIANT_KEYS))
         if unknown:
             raise ValueError(f"{where}: unknown key(s) {({k: table[k] for k in unknown})}; "
                              f"allowed: {sorted(VARIANT_KEYS)}")
         for key in ("name", "kind"):
-            if not isinstance(table.get(key), str) or not table[key]:
+            if key not in table:
+                raise ValueError(f"{where}: missing field {key!r} (a non-empty string)")
+            if not isinstance(table[key], str) or not table[key]:
                 raise ValueError(f"{where}: field {key!r} must be a non-empty string, got {table.get(key)!r}")
         params = table.get("params", {})
         if not isinstance(params, Mapping):
@@ -79,8 +83,10 @@ class VariantSpec:
         preset = table.get("preset")
         if preset is not None and (not isinstance(preset, str) or not preset):
             raise ValueError(f"{where}: field 'preset' must be a non-empty string, got {preset!r}")
-        return cls(table["name"], table["kind"], dict(params), str(table.get("mass_source", DEFAULT_MASS_SOURCE)),
-                   preset)
+        mass_source = table.get("mass_source", DEFAULT_MASS_SOURCE)
+        if not isinstance(mass_source, str) or not mass_source:
+            raise ValueError(f"{where}: field 'mass_source' must be a variant name or \"true\", got {mass_source!r}")
+        return cls(table["name"], table["kind"], dict(params), mass_source, preset)
 
     def resolved_params(self) -> dict[str, object]:
         """The preset's hyperparameters updated by the explicit ``params``; ValueError for an unknown preset."""

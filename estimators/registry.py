@@ -17,6 +17,7 @@ A kind that is not in the table is resolved as a plugin, an import path
 from __future__ import annotations
 
 import inspect
+import math
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -120,8 +121,60 @@ def _check_names(kind: str, cls: type[Estimator], params: Mapping[str, object]) 
                          f"known: {list(cls.hyperparameter_names())}")
 
 
+def _shape_of(default: object) -> object:
+    """What a value must look like to stand where ``default`` does: bool, number, str, or a nested tuple of those."""
+    if isinstance(default, bool):
+        return bool
+    if isinstance(default, (int, float)):
+        return float
+    if isinstance(default, str):
+        return str
+    if isinstance(default, (tuple, list)):
+        return tuple(_shape_of(item) for item in default)
+    return None  # None or a required argument: the class checks it alone
+
+
+def _fits(value: object, shape: object) -> bool:
+    if shape is bool:
+        return isinstance(value, bool)
+    if shape is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isnan(value)
+    if shape is str:
+        return isinstance(value, str)
+    if isinstance(shape, tuple):
+        return isinstance(value, (tuple, list)) and len(value) == len(shape) and all(map(_fits, value, shape))
+    return True
+
+
+def _describe(shape: object) -> str:
+    if isinstance(shape, tuple):
+        return f"a list of {len(shape)}: [{', '.join(_describe(s) for s in shape)}]"
+    return {bool: "true or false", float: "a number (not NaN)", str: "a string"}[shape]
+
+
+def _check_values(kind: Kind, overrides: Mapping[str, object]) -> None:
+    """ValueError naming the first override whose type or shape is not that of the hyperparameter's default."""
+    defaults = kind.hyperparameters()
+    for name, value in overrides.items():
+        shape = _shape_of(defaults[name])
+        if shape is not None and not _fits(value, shape):
+            raise ValueError(f"estimator {kind.name!r}: hyperparameter {name} = {value!r} must be {_describe(shape)}")
+
+
 def create(kind: str, **overrides: object) -> Estimator:
-    """A new estimator of ``kind`` with its defaults (the paper's for a built-in), updated by ``overrides``."""
+    """A new estimator of ``kind`` with its defaults (the paper's for a built-in), updated by ``overrides``.
+
+    Each override must have the type of the hyperparameter's default (a bool, a
+    number other than NaN, a string, or a list of the same length and types);
+    the class then checks its range.
+
+    Raises
+    ------
+    ValueError
+        Unknown kind or hyperparameter, a value of the wrong type or shape, or
+        one the class refuses; the message names the hyperparameter and the value.
+    """
     resolved = resolve(kind)
     _check_names(kind, resolved.cls, overrides)
+    _check_values(resolved, overrides)
     return resolved.cls(**{**resolved.defaults, **overrides})

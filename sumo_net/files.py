@@ -1,20 +1,47 @@
-"""Atomic file writes: write a temporary file beside the target, then rename.
+"""Atomic file writes: write a temporary file beside the target, then rename; and the one TOML reader.
 
 A reader (or a run killed mid-write) sees the old file or the new one, never
 half of one.  The one implementation for the whole project: sumo_net,
 runner and analysis write every file through :func:`write_atomically`.
+
+Every TOML file a user gives (experiment, network spec, vehicle file,
+estimators file) is read with :func:`read_toml`, which refuses a file that is
+not UTF-8 text or not valid TOML with one line naming it.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import tomllib
 from pathlib import Path
 from typing import Any, Callable
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+
+def read_toml(path: Path) -> dict:
+    """The parsed TOML document of the file ``path`` (which must exist).
+
+    Raises
+    ------
+    ValueError
+        The file is not UTF-8 text (the message gives the offset and value of
+        the first bad byte) or not valid TOML (tomllib's line and column);
+        one line naming the file.
+    """
+    data = Path(path).read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{path}: not a TOML file (byte {err.start} is 0x{data[err.start]:02x}, "
+                         "not UTF-8 text)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path}: not valid TOML ({err})") from None
 
 
 def write_atomically(path: Path, write: Callable[[Path], None]) -> Path:

@@ -37,6 +37,11 @@ from sumo_net.trucks import TRUCK_CLASSES
 #: Keys of the ``[fleet]`` table.
 FLEET_KEYS = {"n_trucks", "classes", "load", "routes", "depart_spacing_s", "depart_start_s", "loop_repeats",
                "trips_per_truck", "empty_trip_share", "turnaround_s", "driver"}
+#: Most trucks of a fleet (and slots of a run).
+MAX_TRUCKS = 100_000
+#: Most trips per truck and laps of a loop route.
+MAX_TRIPS = 1000
+MAX_LOOP_REPEATS = 10_000
 #: Upper bounds of the driver's accel / decel wish, m/s² (SUMO's truck emergencyDecel is 7).
 MAX_DRIVER_ACCEL_MPS2 = 5.0
 MAX_DRIVER_DECEL_MPS2 = 7.0
@@ -140,8 +145,8 @@ class FleetSpec:
             raise ValueError(f"{source}: unknown key {unknown[0]!r} (= {data[unknown[0]]!r}; "
                              f"allowed: {', '.join(sorted(FLEET_KEYS))})")
         n = data.get("n_trucks", cls.n_trucks)
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ValueError(f"{source}: n_trucks = {n!r} must be a positive integer")
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_TRUCKS:
+            raise ValueError(f"{source}: n_trucks = {n!r} must be a positive integer (at most {MAX_TRUCKS})")
         classes = _weights(data.get("classes", dict(cls.class_shares)), f"{source}: classes")
         for name in classes:
             if name not in TRUCK_CLASSES:
@@ -152,11 +157,11 @@ class FleetSpec:
         spacing = _nonnegative(data, "depart_spacing_s", cls.depart_spacing_s, source)
         start = _nonnegative(data, "depart_start_s", cls.depart_start_s, source)
         repeats = data.get("loop_repeats", cls.loop_repeats)
-        if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
-            raise ValueError(f"{source}: loop_repeats = {repeats!r} must be a positive integer")
+        if isinstance(repeats, bool) or not isinstance(repeats, int) or not 1 <= repeats <= MAX_LOOP_REPEATS:
+            raise ValueError(f"{source}: loop_repeats = {repeats!r} must be a positive integer (at most {MAX_LOOP_REPEATS})")
         trips = data.get("trips_per_truck", cls.trips_per_truck)
-        if isinstance(trips, bool) or not isinstance(trips, int) or trips < 1:
-            raise ValueError(f"{source}: trips_per_truck = {trips!r} must be a positive integer")
+        if isinstance(trips, bool) or not isinstance(trips, int) or not 1 <= trips <= MAX_TRIPS:
+            raise ValueError(f"{source}: trips_per_truck = {trips!r} must be a positive integer (at most {MAX_TRIPS})")
         empty = _nonnegative(data, "empty_trip_share", cls.empty_trip_share, source)
         if empty > 1:
             raise ValueError(f"{source}: empty_trip_share = {empty!r} must be in [0, 1]")

@@ -39,11 +39,13 @@ same pose.  ``class`` is one of :data:`ROUTE_CLASSES`.
 
 from __future__ import annotations
 
+import functools
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from sumo_net.files import read_toml
 from sumo_net.alignment import MIN_TRUCK_RADIUS_M, Piece, element_pieces
 
 #: Route classes a route may declare.
@@ -154,13 +156,10 @@ class NetworkSpec:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"network spec file not found: {path}")
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as err:
-            raise ValueError(f"{path}: not valid TOML ({err})") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_toml(path), source=str(path))
 
     @classmethod
+    @functools.cache
     def default(cls) -> "NetworkSpec":
         """The built-in default network (``sumo_net/specs/default.toml``)."""
         text = resources.files("sumo_net").joinpath("specs/default.toml").read_text(encoding="utf-8")

@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+import math
 from typing import Any
+
+from sumo_net.fleet_spec import MAX_TRUCKS
+
+#: Longest simulated time of a run, s (about three years).
+MAX_DURATION_S = 1e8
+#: Most slot-rows per chunk (each of the recorder's two buffers holds 8 B × columns × rows).
+MAX_ROWS_PER_CHUNK = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -53,16 +61,17 @@ class RunConfig:
     report: bool = True
 
     def __post_init__(self) -> None:
-        if self.duration_s <= 0:
-            raise ValueError(f"duration_s = {self.duration_s!r} must be > 0")
         if not 0 < self.step_s <= 1.0:
             raise ValueError(f"step_s = {self.step_s!r} must be in (0, 1] s")
+        if not self.step_s <= self.duration_s <= MAX_DURATION_S:
+            raise ValueError(f"duration_s = {self.duration_s!r} must be at least one step (step_s = {self.step_s!r}) "
+                             f"and at most {MAX_DURATION_S:g} s")
         if self.record_every < 1:
             raise ValueError(f"record_every = {self.record_every!r} must be >= 1")
-        if self.rows_per_chunk < 1:
-            raise ValueError(f"rows_per_chunk = {self.rows_per_chunk!r} must be >= 1")
-        if self.capacity < 0:
-            raise ValueError(f"capacity = {self.capacity!r} must be >= 0")
+        if not 1 <= self.rows_per_chunk <= MAX_ROWS_PER_CHUNK:
+            raise ValueError(f"rows_per_chunk = {self.rows_per_chunk!r} must be in [1, {MAX_ROWS_PER_CHUNK}]")
+        if not 0 <= self.capacity <= MAX_TRUCKS:
+            raise ValueError(f"capacity = {self.capacity!r} must be in [0, {MAX_TRUCKS}]")
         if self.checkpoint_every_s < 0:
             raise ValueError(f"checkpoint_every_s = {self.checkpoint_every_s!r} must be >= 0")
 
@@ -114,7 +123,7 @@ def config_from_table(cls: type, table: dict, source: str, where: str):
         if isinstance(value, bool) or isinstance(default, bool):
             ok = isinstance(value, bool) and isinstance(default, bool)
         elif isinstance(default, float):
-            ok = isinstance(value, (int, float))
+            ok = isinstance(value, (int, float)) and math.isfinite(value)
             value = float(value) if ok else value
         elif isinstance(default, int):
             ok = isinstance(value, int)
@@ -124,9 +133,8 @@ def config_from_table(cls: type, table: dict, source: str, where: str):
         else:
             ok = isinstance(value, type(default))
         if not ok:
-            raise ValueError(
-                f"{source}: {where} {key} = {value!r} has the wrong type (expected {type(default).__name__})"
-            )
+            expected = "a finite number" if isinstance(default, float) else type(default).__name__
+            raise ValueError(f"{source}: {where} {key} = {value!r} has the wrong type (expected {expected})")
         values[key] = value
     try:
         return cls(**values)

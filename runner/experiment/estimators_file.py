@@ -22,11 +22,11 @@ accepted too, and only its ``[[estimators]]`` are used::
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 from estimators.bank import VariantSpec
 from runner.experiment.schema import ExperimentError, parse_experiment
+from sumo_net.files import read_toml
 
 
 def read_estimators(path: str | Path) -> list[VariantSpec]:
@@ -44,9 +44,9 @@ def read_estimators(path: str | Path) -> list[VariantSpec]:
     if not path.is_file():
         raise FileNotFoundError(f"estimators file not found: {path}")
     try:
-        document = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ExperimentError(f"{path}: not valid TOML ({err})") from None
+        document = read_toml(path)
+    except ValueError as err:
+        raise ExperimentError(str(err)) from None
     if "estimators" not in document:
         raise ExperimentError(f"{path}: no [[estimators]] tables (each needs name and kind, "
                               "e.g. [[estimators]] name = \"mffrls\" kind = \"mffrls\")")

@@ -43,12 +43,15 @@ from runner.experiment.variants import expand_presets, parse_variants
 from runner.truck.driver import DriverExcitation
 from runner.truck.faults import FaultSpec, paper_faults
 from runner.truck.sensor_config import SensorConfig
+from sumo_net.files import read_toml
 from sumo_net.fleet_spec import FleetSpec
 from sumo_net.spec import NetworkSpec
 from sumo_net.user_scenario import UserNetworkSpec
 
 #: Top-level keys of one experiment.
 TOP_KEYS = {"name", "seed", "run", "network", "fleet", "driver", "sensors", "faults", "estimators", "scoring"}
+#: Largest seed (SUMO's ``--seed`` is a 32-bit signed integer).
+MAX_SEED = 2**31 - 1
 #: The table of grid axes (expanded by :mod:`runner.experiment.grid`, not part of one experiment).
 GRID_TABLE = "grid"
 
@@ -145,6 +148,9 @@ def _table(doc: dict, key: str, source: str) -> dict:
 
 def _network(doc: dict, source: str, base: Path) -> tuple[NetworkSpec | UserNetworkSpec, str]:
     table = _table(doc, "network", source)
+    if "net" in table and "spec" in table:
+        raise ExperimentError(f"{source}: [network] give spec or net, not both (spec = {table['spec']!r}, "
+                              f"net = {table['net']!r})")
     if "net" in table:
         try:
             network = UserNetworkSpec.validate(table, source, base)
@@ -206,8 +212,8 @@ def parse_experiment(doc: dict, source: str, base: Path) -> Experiment:
     if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
         raise ExperimentError(f"{source}: name = {name!r} must be a non-empty word (no spaces or slashes)")
     seed = doc.get("seed", 1)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ExperimentError(f"{source}: seed = {seed!r} must be a non-negative integer")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise ExperimentError(f"{source}: seed = {seed!r} must be a non-negative integer (at most {MAX_SEED})")
     try:
         network, network_source = _network(doc, source, base)
         return Experiment(
@@ -254,19 +260,17 @@ def read_experiment_document(path: str | Path | None = None) -> tuple[dict, str,
     FileNotFoundError
         No such file.
     ExperimentError
-        The file is not valid TOML.
+        The file is not UTF-8 text or not valid TOML.
     """
     if path is None:
-        text, source, base = default_experiment_text(), "<built-in default experiment>", Path.cwd()
-    else:
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"experiment file not found: {path}")
-        text, source, base = path.read_text(), str(path), path.parent
+        return tomllib.loads(default_experiment_text()), "<built-in default experiment>", Path.cwd()
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"experiment file not found: {path}")
     try:
-        return tomllib.loads(text), source, base
-    except tomllib.TOMLDecodeError as err:
-        raise ExperimentError(f"{source}: not valid TOML ({err})") from None
+        return read_toml(path), str(path), path.parent
+    except ValueError as err:
+        raise ExperimentError(str(err)) from None
 
 
 def load_experiment(path: str | Path | None = None) -> Experiment:

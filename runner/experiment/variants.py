@@ -37,7 +37,7 @@ def parse_variants(doc: dict, source: str) -> list[VariantSpec]:
     if tables is None:
         return default_variants()
     if not isinstance(tables, list) or not tables:
-        raise ValueError(f"{source}: estimators must be a non-empty array of [[estimators]] tables")
+        raise ValueError(f"{source}: estimators = {tables!r} must be a non-empty array of [[estimators]] tables")
     variants = [VariantSpec.from_dict(t, f"{source}: [[estimators]] #{i + 1}") for i, t in enumerate(tables)]
     for i, variant in enumerate(variants):
         where = f"{source}: [[estimators]] #{i + 1} ({variant.name!r})"

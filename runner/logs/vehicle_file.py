@@ -23,12 +23,12 @@ raises :class:`runner.logs.frames.LogError` naming the file, the key and the val
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from runner.logs.frames import LogError
 from runner.truck.vehicle import nominal_vehicle
+from sumo_net.files import read_toml
 from sumo_net.trucks import RIGID_6T
 
 _RIGID = nominal_vehicle(RIGID_6T, 0.0)
@@ -117,9 +117,9 @@ def read_vehicle_file(path: str | Path) -> VehicleFile:
         raise FileNotFoundError(f"vehicle file not found: {path}")
     source = str(path)
     try:
-        document = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise LogError(f"{source}: not valid TOML ({err})") from None
+        document = read_toml(path)
+    except ValueError as err:
+        raise LogError(str(err)) from None
     unknown = sorted(set(document) - set(VEHICLE_KEYS))
     if unknown:
         raise LogError(f"{source}: unknown key {unknown[0]!r} (= {document[unknown[0]]!r}; "

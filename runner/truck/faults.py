@@ -80,17 +80,22 @@ class FaultSpec:
 
     def __post_init__(self):
         def bad(field_name, why):
-            raise ValueError(f"fault '{self.label}': '{field_name}' = {getattr(self, field_name)!r} {why}")
+            raise ValueError(f"fault {self.label!r}: '{field_name}' = {getattr(self, field_name)!r} {why}")
 
+        if not isinstance(self.name, str):
+            raise ValueError(f"fault: 'name' = {self.name!r} must be a string")
         if self.kind not in KINDS:
             bad("kind", f"is not one of {KINDS}")
         if self.signal not in SIGNALS:
             bad("signal", f"is not one of {SIGNALS}")
+        if not isinstance(self.times_s, (list, tuple)) or not all(_is_number(x) for x in self.times_s):
+            bad("times_s", "must be a list of times in s")
+        if not isinstance(self.truck_ids, (list, tuple)) or not all(isinstance(x, str) for x in self.truck_ids):
+            bad("truck_ids", "must be a list of truck ids")
         object.__setattr__(self, "times_s", tuple(float(x) for x in self.times_s))
-        object.__setattr__(self, "truck_ids", tuple(str(x) for x in self.truck_ids))
+        object.__setattr__(self, "truck_ids", tuple(self.truck_ids))
         for number in ("rate_per_h", "duration_s", "magnitude", "sigma", "share"):
-            value = getattr(self, number)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if not (_is_number(getattr(self, number)) and math.isfinite(getattr(self, number))):
                 bad(number, "is not a finite number")
         if bool(self.times_s) == (self.rate_per_h > 0):
             bad("times_s", "and 'rate_per_h': give exactly one of them (rate > 0)")
@@ -122,10 +127,12 @@ class FaultSpec:
             Unknown or missing key, or an invalid value; the message names
             ``source``, the key and the value.
         """
+        if not isinstance(table, dict):
+            raise ValueError(f"{source} = {table!r} must be a table {{kind = ..., signal = ..., ...}}")
         known = {f.name for f in fields(cls)}
         for key, value in table.items():
             if key not in known:
-                raise ValueError(f"{source}: unknown fault key '{key}' (= {value!r}); known keys: {sorted(known)}")
+                raise ValueError(f"{source}: unknown fault key {key!r} (= {value!r}); known keys: {sorted(known)}")
         for key in ("kind", "signal"):
             if key not in table:
                 raise ValueError(f"{source}: missing fault key '{key}'")
@@ -133,6 +140,10 @@ class FaultSpec:
             return cls(**table)
         except (ValueError, TypeError) as err:
             raise ValueError(f"{source}: {err}") from None
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def paper_faults() -> list[FaultSpec]:

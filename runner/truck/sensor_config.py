@@ -150,7 +150,7 @@ class SensorConfig:
         known = {f.name for f in fields(cls)}
         for key, value in table.items():
             if key not in known:
-                raise ValueError(f"{source}: unknown sensor key '{key}' (= {value!r}); known keys: preset, "
+                raise ValueError(f"{source}: unknown sensor key {key!r} (= {value!r}); known keys: preset, "
                                  f"{', '.join(sorted(known))}")
         try:
             return dataclasses.replace(PRESETS[preset], **table)
