@@ -15,7 +15,8 @@ import json
 import os
 import tomllib
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 import pandas as pd
 import pyarrow as pa
