@@ -94,7 +94,10 @@ class VariantSpec:
         return {**base, **self.params}
 
     def resolved(self) -> VariantSpec:
-        """This variant with :meth:`resolved_params` as its ``params`` (what it runs, whatever the preset holds later)."""
+        """This variant with :meth:`resolved_params` as its ``params``.
+
+        That is what it runs, whatever the preset holds later.
+        """
         return replace(self, params=self.resolved_params())
 
     def settings(self) -> dict[str, object]:

@@ -77,7 +77,8 @@ class DriverSpec:
             raise ValueError(f"{source}: driver = {value!r} must be a table {{accel_mps2 = …, decel_mps2 = …}}")
         unknown = sorted(set(value) - set(keys))
         if unknown:
-            raise ValueError(f"{source}: driver: unknown key {unknown[0]!r} (= {value[unknown[0]]!r}; allowed: {', '.join(keys)})")
+            raise ValueError(f"{source}: driver: unknown key {unknown[0]!r} (= {value[unknown[0]]!r}; "
+                             f"allowed: {', '.join(keys)})")
         limits = {"accel_mps2": MAX_DRIVER_ACCEL_MPS2, "decel_mps2": MAX_DRIVER_DECEL_MPS2}
         for key in keys:
             if key not in value:
@@ -158,7 +159,8 @@ class FleetSpec:
         start = _nonnegative(data, "depart_start_s", cls.depart_start_s, source)
         repeats = data.get("loop_repeats", cls.loop_repeats)
         if isinstance(repeats, bool) or not isinstance(repeats, int) or not 1 <= repeats <= MAX_LOOP_REPEATS:
-            raise ValueError(f"{source}: loop_repeats = {repeats!r} must be a positive integer (at most {MAX_LOOP_REPEATS})")
+            raise ValueError(f"{source}: loop_repeats = {repeats!r} must be a positive integer "
+                             f"(at most {MAX_LOOP_REPEATS})")
         trips = data.get("trips_per_truck", cls.trips_per_truck)
         if isinstance(trips, bool) or not isinstance(trips, int) or not 1 <= trips <= MAX_TRIPS:
             raise ValueError(f"{source}: trips_per_truck = {trips!r} must be a positive integer (at most {MAX_TRIPS})")
@@ -195,7 +197,8 @@ def _load(value: object, classes: dict[str, float], source: str) -> tuple[str, t
     if not (isinstance(value, dict) and len(value) == 1 and next(iter(value)) in ("kg", "fraction")):
         raise ValueError(f"{source}: load = {value!r} must be \"uniform\", {{kg = [...]}} or {{fraction = [...]}}")
     mode, values = next(iter(value.items()))
-    if not isinstance(values, list) or not values or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+    numbers = isinstance(values, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    if not numbers or not values:
         raise ValueError(f"{source}: load.{mode} = {values!r} must be a non-empty list of numbers")
     for v in values:
         if v < 0:

@@ -113,9 +113,11 @@ class NetworkSpec:
             Unknown key, bad value, unknown route class, road or node; the
             message names ``source``, the key and the value.
         """
-        top = {"name", "step_m", "lateral_accel_mps2", "min_edge_m", "max_edge_m", "min_radius_m", "nodes", "roads", "routes"}
+        top = {"name", "step_m", "lateral_accel_mps2", "min_edge_m", "max_edge_m", "min_radius_m",
+               "nodes", "roads", "routes"}
         _no_unknown(data, top, source)
-        settings = {k: _number(data, k, source, positive=True) for k in top - {"name", "nodes", "roads", "routes"} if k in data}
+        numbers = top - {"name", "nodes", "roads", "routes"}
+        settings = {k: _number(data, k, source, positive=True) for k in numbers if k in data}
         if settings.get("step_m", 2.0) > 5.0:
             raise ValueError(f"{source}: step_m = {settings['step_m']!r} must be at most 5 m")
         min_radius = settings.get("min_radius_m", MIN_TRUCK_RADIUS_M)
@@ -199,7 +201,8 @@ def _number(data: dict, key: str, where: str, positive: bool = False, default: f
 def _text(data: dict, key: str, where: str) -> str:
     value = data.get(key)
     if not isinstance(value, str) or not value or any(c in value for c in " <>&\"'"):
-        raise ValueError(f"{where}: field '{key}' = {value!r} must be a non-empty name without spaces or XML characters")
+        raise ValueError(f"{where}: field '{key}' = {value!r} must be a non-empty name "
+                         "without spaces or XML characters")
     return value
 
 
@@ -216,7 +219,8 @@ def _node(data: dict, where: str) -> NodeSpec:
 
 
 def _road(data: dict, where: str, min_radius_m: float) -> RoadSpec:
-    _no_unknown(data, {"id", "from", "to", "elements", "grades_pct", "tangents_m", "vertical_curve_m", "speed_cap_kmh"}, where)
+    keys = {"id", "from", "to", "elements", "grades_pct", "tangents_m", "vertical_curve_m", "speed_cap_kmh"}
+    _no_unknown(data, keys, where)
     road_id = _text(data, "id", where)
     where = f"{where} '{road_id}'"
     grades = data.get("grades_pct")
@@ -224,11 +228,13 @@ def _road(data: dict, where: str, min_radius_m: float) -> RoadSpec:
     if not isinstance(grades, list) or not grades or not all(isinstance(g, (int, float)) for g in grades):
         raise ValueError(f"{where}: field 'grades_pct' = {grades!r} must be a non-empty list of numbers")
     if not isinstance(tangents, list) or len(tangents) != len(grades) - 1:
-        raise ValueError(f"{where}: field 'tangents_m' = {tangents!r} must list len(grades_pct) - 1 = {len(grades) - 1} lengths")
+        raise ValueError(f"{where}: field 'tangents_m' = {tangents!r} must list "
+                         f"len(grades_pct) - 1 = {len(grades) - 1} lengths")
     curves = data.get("vertical_curve_m", 100.0)
     curves = [curves] * (len(grades) - 1) if isinstance(curves, (int, float)) else curves
     if not isinstance(curves, list) or len(curves) != len(grades) - 1:
-        raise ValueError(f"{where}: field 'vertical_curve_m' = {curves!r} must be a number or one length per grade change")
+        raise ValueError(f"{where}: field 'vertical_curve_m' = {curves!r} must be a number "
+                         "or one length per grade change")
     if not isinstance(data.get("elements"), list) or not data["elements"]:
         raise ValueError(f"{where}: field 'elements' must be a non-empty list of element tables")
     return RoadSpec(
@@ -248,7 +254,8 @@ def _route(data: dict, where: str) -> RouteSpec:
     route_id = _text(data, "id", where)
     route_class = data.get("class")
     if route_class not in ROUTE_CLASSES:
-        raise ValueError(f"{where} '{route_id}': unknown route class 'class' = {route_class!r} (known: {', '.join(ROUTE_CLASSES)})")
+        raise ValueError(f"{where} '{route_id}': unknown route class 'class' = {route_class!r} "
+                         f"(known: {', '.join(ROUTE_CLASSES)})")
     roads = data.get("roads")
     if not isinstance(roads, list) or not roads or not all(isinstance(r, str) for r in roads):
         raise ValueError(f"{where} '{route_id}': field 'roads' = {roads!r} must be a non-empty list of road ids")

@@ -90,7 +90,8 @@ def covariances(estimator: Estimator) -> dict[str, tuple[np.ndarray, ...]]:
     for name in vars(estimator):
         match = _COVARIANCE_TRIPLE.match(name)
         if match and all(hasattr(estimator, f"{match.group(1)}{ij}_") for ij in ("01", "11")):
-            found[f"{match.group(1)}_"] = tuple(getattr(estimator, f"{match.group(1)}{ij}_") for ij in ("00", "01", "11"))
+            stem = match.group(1)
+            found[f"{stem}_"] = tuple(getattr(estimator, f"{stem}{ij}_") for ij in ("00", "01", "11"))
     return found
 
 

@@ -78,7 +78,7 @@ class RunConfig:
     @property
     def n_steps(self) -> int:
         """Number of simulation steps."""
-        return int(round(self.duration_s / self.step_s))
+        return round(self.duration_s / self.step_s)
 
 
 @dataclass(frozen=True)

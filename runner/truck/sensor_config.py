@@ -127,7 +127,8 @@ class SensorConfig:
             if f.type in (bool, "bool"):
                 if not isinstance(value, bool):
                     raise ValueError(f"sensor config: '{f.name}' must be true or false, got {value!r}")
-            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            elif (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+                  or value < 0):
                 raise ValueError(f"sensor config: '{f.name}' must be a finite number >= 0, got {value!r}")
         for name in POSITIVE_FIELDS:
             if not getattr(self, name) > 0:

@@ -22,7 +22,8 @@ from __future__ import annotations
 import copy
 import datetime
 import math
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import pytest
 from hypothesis import HealthCheck, given, settings
