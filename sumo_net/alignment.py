@@ -116,7 +116,8 @@ def element_pieces(elements: list[dict], source: str, min_radius_m: float = MIN_
             expanded.append(("clothoid", transition, np.nan))
             for turn in range(count):
                 if turn and leg:
-                    expanded += [("clothoid", transition, np.nan), ("straight", leg, 0.0), ("clothoid", transition, np.nan)]
+                    expanded += [("clothoid", transition, np.nan), ("straight", leg, 0.0),
+                                 ("clothoid", transition, np.nan)]
                 elif turn:
                     expanded.append(("clothoid", 2.0 * transition, np.nan))
                 expanded.append(("arc", angle / abs(kappa), kappa * (-1) ** turn))
@@ -139,7 +140,8 @@ def element_pieces(elements: list[dict], source: str, min_radius_m: float = MIN_
 def _check_keys(element: dict, allowed: set[str], where: str) -> None:
     unknown = sorted(set(element) - allowed)
     if unknown:
-        raise ValueError(f"{where}: unknown key {unknown[0]!r} for type {element.get('type')!r}")
+        raise ValueError(f"{where}: unknown key {unknown[0]!r} (= {element[unknown[0]]!r}) "
+                         f"for type {element.get('type')!r}")
 
 
 def _positive(element: dict, key: str, where: str) -> float:
@@ -228,7 +230,7 @@ class Alignment:
             np.linspace(a, b, int(np.ceil((b - a) / step_m - 1e-9)) + 1)[:-1]
             for a, b in zip(self.bounds_m[:-1], self.bounds_m[1:])
         ]
-        return np.concatenate(parts + [[self.length_m]])
+        return np.concatenate([*parts, [self.length_m]])
 
     def _locate(self, s_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s = np.asarray(s_m, dtype=float)

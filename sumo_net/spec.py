@@ -177,7 +177,8 @@ def _no_unknown(data: dict, allowed: set[str], where: str) -> None:
         raise ValueError(f"{where}: expected a table, got {data!r}")
     unknown = sorted(set(data) - allowed)
     if unknown:
-        raise ValueError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
+        raise ValueError(f"{where}: unknown key {unknown[0]!r} (= {data[unknown[0]]!r}; "
+                         f"allowed: {', '.join(sorted(allowed))})")
 
 
 def _list(data: dict, key: str, where: str) -> list:
@@ -236,7 +237,8 @@ def _road(data: dict, where: str, min_radius_m: float) -> RoadSpec:
         raise ValueError(f"{where}: field 'vertical_curve_m' = {curves!r} must be a number "
                          "or one length per grade change")
     if not isinstance(data.get("elements"), list) or not data["elements"]:
-        raise ValueError(f"{where}: field 'elements' must be a non-empty list of element tables")
+        raise ValueError(f"{where}: field 'elements' = {data.get('elements')!r} must be a non-empty list "
+                         "of element tables")
     return RoadSpec(
         id=road_id,
         from_node=_text(data, "from", where),

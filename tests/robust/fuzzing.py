@@ -124,10 +124,11 @@ def renderings(value: Any) -> set[str]:
     return out
 
 
-def valid_or_named_error(read: Callable[[], Any], source: str, changes: Sequence[tuple[tuple, Any]],
+def valid_or_named_error(read: Callable[[], Any], source: str | tuple[str, ...], changes: Sequence[tuple[tuple, Any]],
                          error: type[Exception] = ValueError) -> Any:
     """``read()``'s result, or None after checking that its ``error`` names ``source``, a changed key and its value.
 
+    ``source`` may be a tuple of the names that each identify the input.
     A change that deleted a key is named by its key alone; a change whose
     value is a table or an array by its key and any of its elements.
     Any exception other than ``error`` propagates (the property fails).
@@ -137,7 +138,8 @@ def valid_or_named_error(read: Callable[[], Any], source: str, changes: Sequence
     except error as err:
         message = str(err)
         assert "\n" not in message.strip(), f"not one line: {message!r}"
-        assert source in message, f"does not name the file {source!r}: {message!r}"
+        sources = (source,) if isinstance(source, str) else source
+        assert any(name in message for name in sources), f"does not name the file {source!r}: {message!r}"
         named = [path for path, value in changes if _names(message, path, value)]
         assert named, f"names no changed key with its value ({[(p, v) for p, v in changes]!r}): {message!r}"
         return None
