@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from sumo_net import arguments
+
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from analysis.compare.compare import compare_runs, format_comparison, run_compare
@@ -37,5 +39,5 @@ def register(sub: argparse._SubParsersAction) -> None:
                          help=f"per-truck metric(s): {', '.join(metrics_of('compare'))} (default rmse)")
     compare.add_argument("--reference", help="variant the others are paired against (default: the best by mean)")
     compare.add_argument("--out", help="output directory (default: the first RUN_DIR)")
-    compare.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    compare.add_argument("--seed", type=arguments.seed, default=0, help="bootstrap seed (default 0)")
     compare.set_defaults(func=_cmd_compare)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from sumo_net import arguments
+
 
 def _cmd_map(args: argparse.Namespace) -> int:
     from analysis.maps.maps import format_edge_table, run_map
@@ -30,8 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help=f"what colours the network: {', '.join(metrics_of('map'))} (default rmse)")
     maps.add_argument("--route", nargs="+", help="routes to map (default: all of the scenario)")
     maps.add_argument("--quantity", default="slope", help="slope (default) or mass: what the PNGs show")
-    maps.add_argument("--segment-m", type=float, help="segment length of segments.csv and the elevation profiles, "
-                                                      "m (default 50)")
-    maps.add_argument("--bin-m", type=float, help="station bin of the along-route error, m (default: length/200)")
+    maps.add_argument("--segment-m", type=arguments.positive_float,
+                      help="segment length of segments.csv and the elevation profiles, m (default 50)")
+    maps.add_argument("--bin-m", type=arguments.positive_float,
+                      help="station bin of the along-route error, m (default: length/200)")
     maps.add_argument("--out", help="output directory (default: RUN_DIR/maps)")
     maps.set_defaults(func=_cmd_map)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from sumo_net import arguments
+
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from analysis.report.report import write_report
@@ -22,6 +24,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                                            "estimates over time, driving conditions, maps")
     report.add_argument("run_dir")
     report.add_argument("--out", help="output directory (default: RUN_DIR)")
-    report.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    report.add_argument("--seed", type=arguments.seed, default=0, help="bootstrap seed (default 0)")
     report.add_argument("--no-maps", action="store_true", help="leave out the maps (the slowest part)")
     report.set_defaults(func=_cmd_report)

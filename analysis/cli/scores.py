@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from sumo_net import arguments
+
 
 def _cmd_scores(args: argparse.Namespace) -> int:
     from analysis.metrics.registry import check_metric
@@ -35,6 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help=f"metrics to print: {', '.join(metrics_of('scores'))} (default: rmse); every metric "
                              "is in fleet_scores.csv")
     scores.add_argument("--out", help="directory of the score files (default: RUN_DIR)")
-    scores.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
-    scores.add_argument("--resamples", type=int, help="bootstrap resamples (default 2000)")
+    scores.add_argument("--seed", type=arguments.seed, default=0, help="bootstrap seed (default 0)")
+    scores.add_argument("--resamples", type=arguments.positive_int, help="bootstrap resamples (default 2000)")
     scores.set_defaults(func=_cmd_scores)

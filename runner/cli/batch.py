@@ -11,6 +11,7 @@ from collections.abc import Iterator
 
 from analysis.metrics.summary import fleet_table, format_fleet_table
 from runner.cli.exit_codes import EXIT_INTERRUPTED
+from sumo_net import arguments
 
 
 @contextmanager
@@ -67,8 +68,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "batch", help="run every grid point of the experiments in worker processes (resumes); one dataset")
     batch.add_argument("experiments", nargs="*", help="experiment TOML files, [grid] expanded "
                        "(default: the built-in default)")
-    batch.add_argument("--seeds", type=int, nargs="+", help="seed axis replacing each file's own seed or [grid] seed")
-    batch.add_argument("--workers", type=int, default=2, help="worker processes (one SUMO each); "
+    batch.add_argument("--seeds", type=arguments.seed, nargs="+",
+                       help="seed axis replacing each file's own seed or [grid] seed")
+    batch.add_argument("--workers", type=arguments.positive_int, default=2, help="worker processes (one SUMO each); "
                        "ignored with --scheduler")
     batch.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (e.g. tcp://host:8786); "
                        "its workers need one thread each: dask worker ADDRESS --nthreads 1")

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sumo_net import arguments
+
 
 def _variants(path: str | None):
     """The ``--estimators`` file's variants, or None when not given."""
@@ -27,7 +29,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     if outcome.checked:
         print(f"{len(outcome.checked)} variant(s) as recorded: {', '.join(outcome.checked)}")
     if outcome.differing:
-        print(f"massgrade: {len(outcome.differing)} column(s) differ from the recording: {', '.join(outcome.differing)}")
+        differing = ", ".join(outcome.differing)
+        print(f"massgrade: {len(outcome.differing)} column(s) differ from the recording: {differing}")
         return 1
     if outcome.checked:
         print("every estimate of these is bit-identical to the recording")
@@ -57,9 +60,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     estimate.add_argument("--vehicle", required=True, help="vehicle file (TOML, SI units), keys as in the README")
     estimate.add_argument("--estimators", help="TOML with [[estimators]] tables (default: every registered kind)")
     estimate.add_argument("--out", required=True, help="output directory: estimates.parquet (and scores.csv)")
-    estimate.add_argument("--warmup-s", type=float, default=60.0, help="seconds left out of the scores (default 60)")
-    estimate.add_argument("--max-gap-s", type=float, default=None,
+    estimate.add_argument("--warmup-s", type=arguments.non_negative_float, default=60.0,
+                          help="seconds left out of the scores (default 60)")
+    estimate.add_argument("--max-gap-s", type=arguments.positive_float, default=None,
                           help="longer sample gaps break the wheel-speed difference (default 5 x median interval)")
-    estimate.add_argument("--altitude-window-m", type=float, default=50.0,
+    estimate.add_argument("--altitude-window-m", type=arguments.positive_float, default=50.0,
                           help="road distance over which altitude_m is differentiated (default 50 m)")
     estimate.set_defaults(func=_cmd_estimate)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sumo_net import arguments
+
 
 def _cmd_paper(args: argparse.Namespace) -> int:
     from runner.paper.cases import SENSOR_SETTINGS, experiment_paths, select_cases
@@ -25,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     paper = sub.add_parser("paper", help="run Liu 2025's experiments on the bench: tables, figures and a report "
                            "against the paper")
     paper.add_argument("--out", default="runs/paper", help="batch directory (default runs/paper; resumes)")
-    paper.add_argument("--workers", type=int, default=2, help="worker processes (one SUMO each)")
+    paper.add_argument("--workers", type=arguments.positive_int, default=2, help="worker processes (one SUMO each)")
     paper.add_argument("--cases", nargs="+", help="cases to run (default all: mass_micro mass_normal "
                        "slope_straight slope_coupled)")
     paper.set_defaults(func=_cmd_paper)

@@ -24,10 +24,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     if args.resume and not args.out:
         raise ValueError("--resume needs --out DIR: the run directory to continue")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: is a file, not a run directory")
     result = run_experiment(experiment, out, progress=not args.quiet, resume=args.resume)
     o = result.outcome
     rate = o.truck_steps / o.wall_s if o.wall_s else 0.0
-    print(f"\nsimulated {o.last_t_s:.0f} s, {o.truck_steps} truck-steps in {o.wall_s:.1f} s ({rate:,.0f} truck-steps/s)")
+    print(f"\nsimulated {o.last_t_s:.0f} s, {o.truck_steps} truck-steps in {o.wall_s:.1f} s "
+          f"({rate:,.0f} truck-steps/s)")
     totals = o.trouble.totals()
     print(
         f"SUMO trouble: {totals['teleports']} teleports, {totals['emergency_stops']} emergency stops, "
@@ -39,7 +42,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if o.interrupted:
         print(f"massgrade: stopped by {o.interrupted} at t = {o.last_t_s:.1f} s; chunks up to there are in "
               f"{out}/{STEPS_DIR}")
-        print(f"massgrade: continue with: massgrade run {args.experiment or ''} --out {out} --resume".replace("  ", " "))
+        again = f"massgrade run {args.experiment or ''} --out {out} --resume".replace("  ", " ")
+        print(f"massgrade: continue with: {again}")
         return EXIT_INTERRUPTED
     return 0
 
