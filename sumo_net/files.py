@@ -11,6 +11,7 @@ not UTF-8 text or not valid TOML with one line naming it.
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import tomllib
@@ -52,13 +53,22 @@ def write_atomically(path: Path, write: Callable[[Path], None]) -> Path:
     and matches no ``*.parquet`` / ``*.png`` glob (so writers that pick a format
     by suffix must be told it, e.g. ``savefig(tmp, format="png")``); it is
     removed if ``write`` fails.  The rename is atomic on POSIX file systems.
+
+    Raises
+    ------
+    OSError
+        The folder or the file cannot be written (disk full, read-only,
+        no permission): of the errno's class, naming ``path`` as its filename;
+        the file ``path`` is then as it was before.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         write(tmp)
         os.replace(tmp, path)
+    except OSError as err:  # pyarrow's carry no errno: EIO
+        raise OSError(err.errno or errno.EIO, err.strerror or str(err), str(path)) from err
     finally:
         tmp.unlink(missing_ok=True)
     return path
