@@ -94,9 +94,13 @@ def write_csv_atomic(frame: pd.DataFrame, path: Path, float_format: str = "%.10g
     return write_text_atomic(path, frame.to_csv(index=False, float_format=float_format, lineterminator="\n"))
 
 
-def write_parquet(path: Path, table: pa.Table) -> Path:
-    """Write an Arrow table to parquet atomically."""
-    return write_atomically(path, lambda tmp: pq.write_table(table, tmp))
+def write_parquet(path: Path, table: pa.Table, page_checksums: bool = False) -> Path:
+    """Write an Arrow table to parquet atomically; with ``page_checksums``, a CRC-32 per data page.
+
+    A reader that verifies the checksums (``page_checksum_verification``)
+    detects a page whose bytes changed on disk instead of decoding wrong values.
+    """
+    return write_atomically(path, lambda tmp: pq.write_table(table, tmp, write_page_checksum=page_checksums))
 
 
 def write_json(path: Path, data: Any) -> Path:

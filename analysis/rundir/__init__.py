@@ -20,18 +20,18 @@ from analysis.rundir.dataset import (
 from analysis.rundir.layout import (
     ALL_FAULTS, BATCH_FILE, CHECKPOINT_DIR, CHECKPOINT_LOOP_GLOB, CHECKPOINT_STATE_GLOB, CHUNK_GLOB, DATASET_DIR,
     DATASET_TABLES, EXPERIMENT_FILE, FAULT_PREFIX, KEY_COLUMNS, MANIFEST_FILE, POSITION_COLUMNS, REPLAY_PREFIX,
-    RUN_COLUMN, RUN_FILE, SCENARIO_DIR, SENSOR_PREFIX, STEPS_DIR, SUMMARY_FILE, TRIP_COLUMN, TRUCKS_FILE, TRUE_PREFIX, UNIT_COLUMNS,
-    VEHICLE_PREFIX, RecordedColumn, checkpoint_names, chunk_index, chunk_name, dataset_part_name, dataset_partition,
-    estimate_column, estimate_variant, expand_faults, fault_column, fault_columns, parse_column, replay_dir_name,
-    sensor_column, true_column, vehicle_column,
+    RUN_COLUMN, RUN_FILE, SCENARIO_DIR, SENSOR_PREFIX, STEPS_DIR, SUMMARY_FILE, TRIP_COLUMN, TRUCKS_FILE, TRUE_PREFIX,
+    UNIT_COLUMNS, VEHICLE_PREFIX, RecordedColumn, checkpoint_names, chunk_index, chunk_name, dataset_part_name,
+    dataset_partition, estimate_column, estimate_variant, expand_faults, fault_column, fault_columns, parse_column,
+    replay_dir_name, sensor_column, true_column, vehicle_column,
 )
 from analysis.rundir.records import (
-    READ_VERSIONS, SCHEMA_VERSION, VERSION_KEY, SchemaVersionError, completed_hash, is_run_dir, read_batch_record,
-    read_experiment, read_json, read_manifest, read_run_record, record_version, remove_results, version_error,
-    write_batch_record, write_experiment, write_manifest, write_run_record,
+    READ_VERSIONS, SCHEMA_VERSION, VERSION_KEY, CorruptFileError, SchemaVersionError, completed_hash, is_run_dir,
+    read_batch_record, read_experiment, read_json, read_manifest, read_run_record, record_version, refuse_corrupt,
+    remove_results, version_error, write_batch_record, write_experiment, write_manifest, write_run_record,
 )
 from analysis.rundir.runs import (
-    MAX_ROWS_PER_GROUP, chunk_paths, load_summary, partition_trucks, read_steps, read_trucks, step_columns,
+    MAX_ROWS_PER_GROUP, chunk_paths, load_summary, partition_trucks, read_chunk, read_steps, read_trucks, step_columns,
     trip_ids, truck_groups, truck_row_counts, write_chunk, write_summary, write_trucks,
 )
 
@@ -40,14 +40,14 @@ __all__ = [
     "DATASET_DIR", "DATASET_TABLES", "EXPERIMENT_FILE", "FAULT_PREFIX", "KEY_COLUMNS", "MANIFEST_FILE",
     "MAX_ROWS_PER_GROUP", "POSITION_COLUMNS", "READ_VERSIONS", "REPLAY_PREFIX", "RUN_COLUMN", "RUN_FILE",
     "SCENARIO_DIR", "SCHEMA_VERSION", "SENSOR_PREFIX", "STEPS_DIR", "SUMMARY_FILE", "TRIP_COLUMN", "TRUCKS_FILE",
-    "TRUE_PREFIX", "UNIT_COLUMNS",
-    "VEHICLE_PREFIX", "VERSION_KEY", "RecordedColumn", "SchemaVersionError", "batch_dataset", "batch_runs",
-    "checkpoint_names", "chunk_index", "chunk_name", "chunk_paths", "complete_run_dirs", "completed_hash",
-    "dataset_part_name", "dataset_partition", "estimate_column", "estimate_variant", "expand_faults",
-    "expand_run_dirs", "fault_column", "fault_columns", "is_batch_dir", "is_run_dir", "link_dataset",
-    "load_summary", "parse_column", "partition_trucks", "pool_summaries", "read_batch_record", "read_batch_steps",
-    "read_batch_summary", "read_experiment", "read_json", "read_manifest", "read_run_record", "read_steps",
-    "read_trucks", "record_version", "remove_results", "replay_dir_name", "sensor_column", "step_columns",
-    "trip_ids", "truck_groups", "truck_row_counts", "true_column", "vehicle_column", "version_error", "write_batch_record",
-    "write_chunk", "write_experiment", "write_manifest", "write_run_record", "write_summary", "write_trucks",
+    "TRUE_PREFIX", "UNIT_COLUMNS", "VEHICLE_PREFIX", "VERSION_KEY", "CorruptFileError", "RecordedColumn",
+    "SchemaVersionError", "batch_dataset", "batch_runs", "checkpoint_names", "chunk_index", "chunk_name", "chunk_paths",
+    "complete_run_dirs", "completed_hash", "dataset_part_name", "dataset_partition", "estimate_column",
+    "estimate_variant", "expand_faults", "expand_run_dirs", "fault_column", "fault_columns", "is_batch_dir",
+    "is_run_dir", "link_dataset", "load_summary", "parse_column", "partition_trucks", "pool_summaries",
+    "read_batch_record", "read_batch_steps", "read_batch_summary", "read_chunk", "read_experiment", "read_json",
+    "read_manifest", "read_run_record", "read_steps", "read_trucks", "record_version", "refuse_corrupt",
+    "remove_results", "replay_dir_name", "sensor_column", "step_columns", "trip_ids", "truck_groups",
+    "truck_row_counts", "true_column", "vehicle_column", "version_error", "write_batch_record", "write_chunk",
+    "write_experiment", "write_manifest", "write_run_record", "write_summary", "write_trucks",
 ]

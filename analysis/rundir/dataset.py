@@ -23,10 +23,13 @@ import pyarrow.dataset as ds
 from analysis.rundir.layout import (
     BATCH_FILE, DATASET_DIR, DATASET_TABLES, RUN_COLUMN, SUMMARY_FILE, dataset_part_name, dataset_partition,
 )
-from analysis.rundir.records import read_batch_record
+from analysis.rundir.records import read_batch_record, refuse_corrupt
 from analysis.rundir.runs import chunk_paths, load_summary
 
 _PARTITIONING = ds.partitioning(pa.schema([(RUN_COLUMN, pa.string())]), flavor="hive")
+#: Parquet whose page checksums are verified on read (the step chunks carry them).
+_VERIFIED_PARQUET = ds.ParquetFileFormat(
+    default_fragment_scan_options=ds.ParquetFragmentScanOptions(page_checksum_verification=True))
 
 
 def batch_dataset(batch_dir: str | Path, table: str) -> ds.Dataset:
@@ -44,12 +47,12 @@ def batch_dataset(batch_dir: str | Path, table: str) -> ds.Dataset:
     path = Path(batch_dir) / DATASET_DIR / table
     if not path.is_dir():
         raise FileNotFoundError(f"{path}: not found (is {batch_dir} a massgrade batch directory?)")
-    found = ds.dataset(path, format="parquet", partitioning=_PARTITIONING)
+    found = ds.dataset(path, format=_VERIFIED_PARQUET, partitioning=_PARTITIONING)
     schemas = [fragment.physical_schema for fragment in found.get_fragments()]
     if not schemas:
         return found
     schema = pa.unify_schemas([*schemas, pa.schema([(RUN_COLUMN, pa.string())])], promote_options="permissive")
-    return ds.dataset(path, format="parquet", partitioning=_PARTITIONING, schema=schema)
+    return ds.dataset(path, format=_VERIFIED_PARQUET, partitioning=_PARTITIONING, schema=schema)
 
 
 def batch_runs(batch_dir: str | Path) -> pd.DataFrame:
@@ -96,7 +99,8 @@ def _read(dataset: ds.Dataset, columns: list[str] | None, runs: list[str] | None
     if columns is not None:
         unknown = [c for c in columns if c not in names]
         if unknown:
-            raise ValueError(f"{batch_dir}: no column {unknown[0]!r} in the batch dataset (columns: {', '.join(names)})")
+            raise ValueError(f"{batch_dir}: no column {unknown[0]!r} in the batch dataset "
+                             f"(columns: {', '.join(names)})")
         columns = [RUN_COLUMN, *(c for c in columns if c != RUN_COLUMN)]
     else:
         columns = [RUN_COLUMN, *(c for c in names if c != RUN_COLUMN)]
@@ -107,7 +111,8 @@ def _read(dataset: ds.Dataset, columns: list[str] | None, runs: list[str] | None
         if unknown:
             raise ValueError(f"{batch_dir}: no complete run {unknown[0]!r} in the batch (runs: {', '.join(held)})")
         row_filter = ds.field(RUN_COLUMN).isin(runs)
-    table = dataset.to_table(columns=columns, filter=row_filter)
+    with refuse_corrupt(Path(batch_dir) / DATASET_DIR):
+        table = dataset.to_table(columns=columns, filter=row_filter)
     return table.to_pandas()
 
 

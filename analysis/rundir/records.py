@@ -11,13 +11,21 @@ written here with ``"schema_version":`` :data:`SCHEMA_VERSION` and read here:
   the versions this code reads (:class:`SchemaVersionError`).
 
 ``summary.parquet`` carries no version: equal experiments give equal bytes.
+
+A file of a run or batch directory that is truncated or corrupted (not
+JSON, not UTF-8, not a readable parquet file) is refused by every reader
+with one line naming it (:class:`CorruptFileError`, :func:`refuse_corrupt`).
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+
+import pyarrow as pa
 
 from analysis.rundir.layout import (
     BATCH_FILE, EXPERIMENT_FILE, MANIFEST_FILE, RUN_COLUMN, RUN_FILE, SUMMARY_FILE,
@@ -34,6 +42,26 @@ VERSION_KEY = "schema_version"
 
 class SchemaVersionError(ValueError):
     """A file of a run directory (or a checkpoint) has a version this code does not read."""
+
+
+class CorruptFileError(ValueError):
+    """A file of a run or batch directory that cannot be read: truncated or corrupted."""
+
+
+@contextmanager
+def refuse_corrupt(path: Path) -> Iterator[None]:
+    """Turn a failure to decode ``path`` (JSON, UTF-8, parquet/Arrow, I/O) into a one-line CorruptFileError.
+
+    A missing file (FileNotFoundError) and a version refusal pass unchanged.
+    """
+    try:
+        yield
+    except (FileNotFoundError, SchemaVersionError, CorruptFileError):
+        raise
+    except (OSError, ValueError, pa.ArrowException) as err:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
+        detail = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        raise CorruptFileError(f"{path}: truncated or corrupted ({detail}); run the experiment again "
+                               "(a stopped run: massgrade run --resume)") from None
 
 
 def version_error(path: Path, what: str, found: object, readable: tuple[int, ...],
@@ -67,12 +95,15 @@ def read_json(run_dir: str | Path, name: str) -> dict:
     if not path.is_file():
         batch = Path(run_dir) / BATCH_FILE
         if name != BATCH_FILE and batch.is_file():
-            runs = [run[RUN_COLUMN] for run in json.loads(batch.read_text())["runs"]]
+            runs = [run[RUN_COLUMN] for run in read_json(run_dir, BATCH_FILE)["runs"]]
             raise FileNotFoundError(
                 f"{run_dir} is a batch directory, not a run directory: give one of its runs "
                 f"({', '.join(runs)}), or compare them all with: massgrade compare {run_dir}")
         raise FileNotFoundError(f"{path}: not found (is {run_dir} a massgrade run directory?)")
-    record = json.loads(path.read_text())
+    with refuse_corrupt(path):
+        record = json.loads(path.read_text(encoding="utf-8"))
+    if not isinstance(record, dict):
+        raise CorruptFileError(f"{path}: truncated or corrupted (not a JSON object)")
     version = record_version(record)
     if version not in READ_VERSIONS:
         kind = "batch-directory" if name == BATCH_FILE else "run-directory"

@@ -25,7 +25,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from analysis.rundir.layout import STEPS_DIR, SUMMARY_FILE, TRIP_COLUMN, TRUCKS_FILE, chunk_name
-from analysis.rundir.records import read_manifest
+from analysis.rundir.records import read_manifest, refuse_corrupt
 from sumo_net.files import write_parquet
 from sumo_net.fleet import trip_vehicle_id
 
@@ -65,8 +65,8 @@ def read_steps(run_dir: Path, columns: list[str] | None = None, trucks: list[str
     where = None if trucks is None else pc.field("truck_id").isin(pa.array(list(trucks), pa.string()))
     read = columns
     if columns is not None and "truck_id" in columns and TRIP_COLUMN not in columns:
-        read = [*columns, TRIP_COLUMN] if TRIP_COLUMN in pq.read_schema(paths[0]).names else columns
-    tables = [pq.read_table(p, columns=read, filters=where) for p in paths]
+        read = [*columns, TRIP_COLUMN] if TRIP_COLUMN in _schema(paths[0]).names else columns
+    tables = [read_chunk(path, columns=read, filters=where) for path in paths]
     steps = pa.concat_tables(tables, promote_options="permissive").to_pandas()
     if TRIP_COLUMN in steps.columns and "truck_id" in steps.columns:
         steps["truck_id"] = trip_ids(steps["truck_id"], steps[TRIP_COLUMN].to_numpy())
@@ -84,11 +84,23 @@ def trip_ids(truck_id: pd.Series, trip: np.ndarray) -> pd.Series:
     return pd.Series(pd.Categorical.from_codes(inverse.ravel(), labels), index=truck_id.index, name=truck_id.name)
 
 
+def read_chunk(path: Path, columns: list[str] | None = None, filters=None) -> pa.Table:
+    """One step chunk (optionally some columns, rows matching ``filters``), its page checksums verified.
+
+    Raises
+    ------
+    CorruptFileError
+        The chunk is truncated, or a page does not match its checksum (one line naming the file).
+    """
+    with refuse_corrupt(path):
+        return pq.read_table(path, columns=columns, filters=filters, page_checksum_verification=True)
+
+
 def truck_row_counts(run_dir: Path) -> pd.Series:
     """Recorded rows per truck, indexed by truck id in the order the trucks first appear (reads only ``truck_id``)."""
     counts: dict[str, int] = {}
     for path in chunk_paths(run_dir):
-        found = pc.value_counts(pq.read_table(path, columns=["truck_id"])["truck_id"])
+        found = pc.value_counts(read_chunk(path, columns=["truck_id"])["truck_id"])
         values = found.field("values")
         names = (values.dictionary.take(values.indices) if pa.types.is_dictionary(values.type) else values).to_pylist()
         for name, count in zip(names, found.field("counts").to_pylist()):
@@ -135,7 +147,12 @@ def truck_groups(run_dir: Path, max_rows: int | None = None) -> list[list[str]]:
 def step_columns(run_dir: Path) -> list[str]:
     """Names of the recorded step columns (from the first chunk's schema)."""
     paths = chunk_paths(run_dir)
-    return pq.read_schema(paths[0]).names if paths else []
+    return _schema(paths[0]).names if paths else []
+
+
+def _schema(path: Path) -> pa.Schema:
+    with refuse_corrupt(path):
+        return pq.read_schema(path)
 
 
 def read_trucks(run_dir: Path) -> pd.DataFrame:
@@ -147,7 +164,8 @@ def read_trucks(run_dir: Path) -> pd.DataFrame:
     path = Path(run_dir) / TRUCKS_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{path}: not found (is {run_dir} a massgrade run directory?)")
-    trucks = pd.read_parquet(path)
+    with refuse_corrupt(path):
+        trucks = pd.read_parquet(path, page_checksum_verification=True)
     if TRIP_COLUMN not in trucks.columns:
         trucks[TRIP_COLUMN] = 0
     if "vehicle_id" not in trucks.columns:
@@ -156,18 +174,18 @@ def read_trucks(run_dir: Path) -> pd.DataFrame:
 
 
 def write_trucks(run_dir: str | Path, table: pa.Table) -> Path:
-    """Write the run's truck table (``trucks.parquet``, atomically)."""
-    return write_parquet(Path(run_dir) / TRUCKS_FILE, table)
+    """Write the run's truck table (``trucks.parquet``, atomically, page checksums)."""
+    return write_parquet(Path(run_dir) / TRUCKS_FILE, table, page_checksums=True)
 
 
 def write_chunk(run_dir: str | Path, index: int, table: pa.Table) -> str:
-    """Write the ``index``-th step chunk (``steps/part-NNNNN.parquet``, atomically); its name.
+    """Write the ``index``-th step chunk (``steps/part-NNNNN.parquet``, atomically, page checksums); its name.
 
     A chunk is part of the run once the manifest lists it
     (:func:`analysis.rundir.records.write_manifest`).
     """
     name = chunk_name(index)
-    write_parquet(Path(run_dir) / STEPS_DIR / name, table)
+    write_parquet(Path(run_dir) / STEPS_DIR / name, table, page_checksums=True)
     return name
 
 
@@ -189,7 +207,8 @@ def load_summary(directory: str | Path) -> pd.DataFrame:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: not found ({directory} holds no results: not a finished massgrade run "
                                 f"or batch directory)")
-    summary = pd.read_parquet(path)
+    with refuse_corrupt(path):
+        summary = pd.read_parquet(path)
     if TRIP_COLUMN not in summary.columns and "truck_id" in summary.columns:
         summary.insert(summary.columns.get_loc("truck_id") + 1, TRIP_COLUMN, 0)
     return summary

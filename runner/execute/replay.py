@@ -49,13 +49,13 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from analysis.metrics.summary import summarize_run
 from analysis.rundir import (
-    CHUNK_GLOB, EXPERIMENT_FILE, SCENARIO_DIR, STEPS_DIR, TRIP_COLUMN, TRUCKS_FILE, chunk_index, chunk_paths, estimate_variant,
-    read_experiment, read_manifest, read_run_record, read_trucks, remove_results, replay_dir_name, sensor_column,
-    vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record, write_summary,
+    CHUNK_GLOB, EXPERIMENT_FILE, SCENARIO_DIR, STEPS_DIR, TRIP_COLUMN, TRUCKS_FILE, chunk_index, chunk_paths,
+    estimate_variant, read_chunk, read_experiment, read_manifest, read_run_record, read_trucks, remove_results,
+    replay_dir_name, sensor_column, vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record,
+    write_summary,
 )
 from estimators.bank import TRUE_MASS, VariantSpec, validate_variants
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
@@ -225,7 +225,7 @@ def replay_run(run_dir: str | Path, variants: list[VariantSpec] | None = None,
     t0 = time.perf_counter()
     written, rows, last_t, differing = [], 0, None, set()
     for path in chunk_paths(run_dir):
-        table = pq.read_table(path)
+        table = read_chunk(path)
         replayed, differ = _replay_chunk(table, stepper, code_of, step_s, checked, {v.name for v in recorded})
         written.append(write_chunk(out_dir, chunk_index(path.name), replayed))
         differing |= differ

@@ -2,11 +2,13 @@
 
 A full disk is an ``OSError(ENOSPC)`` raised inside the one writer
 (:func:`sumo_net.files.write_atomically`) once the run has written a few
-chunks, in a real ``massgrade run`` process.
+chunks, in a real ``massgrade run`` process.  A corrupted file is a copy of
+a real one cut in half, or with bytes in its middle overwritten.
 """
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +16,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from analysis.rundir import MANIFEST_FILE, STEPS_DIR, SUMMARY_FILE, read_manifest
+from analysis.rundir import (
+    EXPERIMENT_FILE, MANIFEST_FILE, RUN_FILE, STEPS_DIR, SUMMARY_FILE, TRUCKS_FILE, CorruptFileError, chunk_name,
+    load_summary, read_experiment, read_manifest, read_run_record, read_steps, read_trucks, step_columns,
+    truck_row_counts,
+)
+from runner.cli.main import EXIT_BAD_INPUT, main
 from runner.sim.checkpoints import latest_checkpoint, load_checkpoint
 
 pytestmark = pytest.mark.sumo
@@ -101,3 +108,58 @@ def test_a_full_disk_names_the_chunk_keeps_what_was_written_and_resume_finishes(
     for name in read_manifest(uninterrupted)["chunks"]:
         assert (out / STEPS_DIR / name).read_bytes() == (uninterrupted / STEPS_DIR / name).read_bytes()
     assert (out / MANIFEST_FILE).is_file()
+
+
+def _corrupt(path: Path, how: str) -> None:
+    data = path.read_bytes()
+    if how == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    else:
+        middle = len(data) // 2
+        path.write_bytes(data[:middle - 200] + bytes(range(256)) * 2 + data[middle + 312:])
+
+
+#: Every reader of a run directory, by the file it reads.
+READERS = {"read_steps": read_steps, "truck_row_counts": truck_row_counts, "step_columns": step_columns,
+           "read_trucks": read_trucks, "load_summary": load_summary, "read_manifest": read_manifest,
+           "read_experiment": read_experiment, "read_run_record": read_run_record}
+#: Each file and the readers that read it (a chunk: the steps readers; the manifest: all that list chunks).
+FILES = {f"{STEPS_DIR}/{chunk_name(1)}": ["read_steps", "truck_row_counts"],
+         f"{STEPS_DIR}/{chunk_name(0)}": ["read_steps", "truck_row_counts", "step_columns"],
+         MANIFEST_FILE: ["read_steps", "truck_row_counts", "step_columns", "read_manifest"],
+         TRUCKS_FILE: ["read_trucks"], SUMMARY_FILE: ["load_summary"], EXPERIMENT_FILE: ["read_experiment"],
+         RUN_FILE: ["read_run_record"]}
+
+
+@pytest.mark.parametrize("how", ["truncated", "overwritten"])
+@pytest.mark.parametrize("name", sorted(FILES))
+def test_every_reader_refuses_a_corrupted_file_naming_it(name, how, uninterrupted, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    shutil.copytree(uninterrupted, run_dir)
+    _corrupt(run_dir / name, how)
+    # A chunk's schema is in its footer, its truck ids in their own pages: overwritten pages elsewhere are found
+    # by the readers that decode them (page checksums), so only read_steps must refuse an overwritten chunk.
+    readers = FILES[name] if how == "truncated" or not name.startswith(STEPS_DIR) else ["read_steps"]
+    for reader in readers:
+        with pytest.raises(CorruptFileError) as refused:
+            READERS[reader](run_dir)
+        message = str(refused.value)
+        assert message.startswith(f"{run_dir / name}: truncated or corrupted (") and "\n" not in message, message
+    if name == SUMMARY_FILE:
+        assert main(["summary", str(run_dir)]) == EXIT_BAD_INPUT
+        err = capsys.readouterr().err
+        assert err.startswith(f"massgrade: error: {run_dir / name}: truncated or corrupted") and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("damaged", ["last chunk", "manifest"])
+def test_resume_starts_from_the_last_intact_checkpoint(damaged, experiment, uninterrupted, tmp_path):
+    """A run stopped after three chunks, then its last chunk or its manifest corrupted: --resume still ends whole."""
+    out = tmp_path / "run"
+    assert _massgrade("run", str(experiment), "--out", str(out), "--quiet", full_after=3).returncode == 1
+    assert read_manifest(out)["chunks"] == [chunk_name(k) for k in range(3)]
+    _corrupt(out / (f"{STEPS_DIR}/{chunk_name(2)}" if damaged == "last chunk" else MANIFEST_FILE), "overwritten")
+    _state, loop_file = latest_checkpoint(out)
+    assert loop_file.name.endswith(f"{1 if damaged == 'last chunk' else 2:05d}.pkl")
+    resumed = _massgrade("run", str(experiment), "--out", str(out), "--quiet", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert (out / SUMMARY_FILE).read_bytes() == (uninterrupted / SUMMARY_FILE).read_bytes()
