@@ -3,8 +3,9 @@
 libsumo allows one simulation per process, so each run goes to a worker
 process.  Any :class:`concurrent.futures.Executor` whose workers are separate
 processes serves: a ``ProcessPoolExecutor`` of spawned processes by default
-(created once per batch), or a Dask cluster through
-:func:`dask_executor` (workers with one thread each).
+(created once per batch, replaced when a worker dies), or a Dask cluster
+through :func:`dask_executor` (workers with one thread each); see
+:mod:`runner.execute.workers`.
 
 Resume.  A run directory is complete when its ``run.json`` says
 ``"status": "complete"`` and its ``summary.parquet`` exists; ``run.json``
@@ -13,7 +14,9 @@ resolved experiment.  A complete run with the planned hash is skipped; one
 with another hash (the experiment was edited) is run again from scratch, and
 so is an incomplete one (a killed batch loses only the runs in flight).
 A run that raises is recorded in its ``run.json`` as ``"status": "failed"``
-with the error and the traceback, and the other runs go on.
+with the error and the traceback, and the other runs go on.  A run whose
+pool worker was killed is tried once more, resumed from its checkpoint; lost
+again, it fails with that reason.
 
 Outputs of a batch directory ``DIR`` (names: :mod:`analysis.rundir.layout`)::
 
@@ -30,17 +33,11 @@ written and read by :mod:`analysis.rundir.dataset`.
 
 from __future__ import annotations
 
-import multiprocessing
-import os
 import shutil
-import threading
-import time
 import traceback
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
-from contextlib import contextmanager
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
-from collections.abc import Iterator
 
 import pandas as pd
 from tqdm import tqdm
@@ -50,6 +47,8 @@ from analysis.rundir import (
     write_summary,
 )
 from estimators.plugins import plugin_dirs, use_plugin_dirs
+from runner.execute.workers import LOST, LOST_REASON, process_pool, run_all
+from runner.execute.workers import dask_executor as dask_executor  # part of this module's interface
 from runner.experiment.grid import load_grid, run_name
 from runner.experiment.schema import Experiment
 
@@ -129,7 +128,9 @@ def plan_batch(experiment_paths: list[str | None], seeds: list[int] | None, out_
 
 
 def batch_items(experiments: list[Experiment], out_dir: Path) -> list[BatchItem]:
-    """The batch items of resolved experiments: each in ``out_dir/<run name>`` (:func:`runner.experiment.grid.run_name`).
+    """The batch items of resolved experiments: each in ``out_dir/<run name>``.
+
+    The run name is :func:`runner.experiment.grid.run_name`'s.
 
     Raises
     ------
@@ -151,22 +152,38 @@ def is_complete(item: BatchItem) -> bool:
     return completed_hash(item.run_dir) == item.experiment.config_hash
 
 
-def run_item(item: BatchItem, import_dirs: tuple[str, ...] = ()) -> RunFailure | None:
+def run_item(item: BatchItem, import_dirs: tuple[str, ...] = (), retry: bool = False) -> RunFailure | None:
     """Run one batch item in this process (the worker's job); the failure, or None.
 
     ``import_dirs``: the batch process's plugin directories (:func:`estimators.plugins.plugin_dirs`),
     made importable here first so that a worker imports the estimator kinds the experiment names by import path.
+    ``retry``: the item's worker died on the first try: resume the run from its checkpoint when it has one,
+    else start it again from an empty directory.
     """
     from runner.execute.run import run_experiment
+    from runner.sim.checkpoints import latest_checkpoint
 
     use_plugin_dirs(import_dirs)
+    resume = retry and latest_checkpoint(item.run_dir) is not None
+    if retry and not resume:
+        shutil.rmtree(item.run_dir, ignore_errors=True)
     try:
-        result = run_experiment(item.experiment, item.run_dir, progress=False)
+        result = run_experiment(item.experiment, item.run_dir, progress=False, resume=resume)
     except Exception as err:
         return RunFailure(item.name, f"{type(err).__name__}: {err}", traceback.format_exc())
     if result.outcome.interrupted:
         return RunFailure(item.name, f"stopped by {result.outcome.interrupted}", "")
     return None
+
+
+def _failure(item: BatchItem, future: Future | str) -> RunFailure | None:
+    """The run's failure from its finished future (or :data:`~runner.execute.workers.LOST`), None if it completed."""
+    if future == LOST:
+        return RunFailure(item.name, LOST_REASON, "")
+    try:
+        return future.result()
+    except Exception as err:  # the worker could not run it (a Dask KilledWorker, say)
+        return RunFailure(item.name, f"{type(err).__name__}: {err}", traceback.format_exc())
 
 
 def _record_failure(item: BatchItem, failure: RunFailure) -> None:
@@ -195,26 +212,6 @@ def _clear_run_dirs(items: list[BatchItem]) -> None:
                              "it (choose another --out or move it)")
     for item in items:
         shutil.rmtree(item.run_dir, ignore_errors=True)
-
-
-def _pool(workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_exit_with_parent, initargs=(os.getpid(),))
-
-
-def _exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
-    """Pool initializer: end this worker when the batch process is gone (killed with SIGKILL, say).
-
-    A pool worker whose parent died would otherwise wait for work forever;
-    this one loses its run in flight, as the batch promises, and exits.
-    """
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(poll_s)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def execute_batch(
@@ -252,26 +249,22 @@ def execute_batch(
     outcome.ran = [i.name for i in todo]
     _clear_run_dirs(todo)
     if todo:
-        own = executor is None
         workers = min(workers, len(todo))
-        executor = executor or _pool(workers)
+        in_flight = workers if executor is None else len(todo)
         bar = tqdm(total=len(items), initial=len(items) - len(todo), unit="run", disable=not progress,
                    dynamic_ncols=True)
+        runs = run_all(todo, in_flight, _submit, executor, lambda: process_pool(workers))
         try:
-            for item, future in _run_all(executor, todo, workers if own else len(todo)):
-                try:
-                    failure = future.result()
-                except Exception as err:
-                    failure = RunFailure(item.name, f"{type(err).__name__}: {err}", traceback.format_exc())
+            for item, future in runs:
+                failure = _failure(item, future)
                 if failure is not None:
                     _record_failure(item, failure)
                     outcome.failures.append(failure)
                 bar.update(1)
                 bar.set_postfix_str(f"failed={len(outcome.failures)}")
         finally:
+            runs.close()
             bar.close()
-            if own:
-                executor.shutdown(cancel_futures=True)
     failed = {f.name for f in outcome.failures}
     complete = [item for item in items if item.name not in failed]
     runs = {item.name: item.run_dir for item in complete}
@@ -282,28 +275,8 @@ def execute_batch(
     return outcome
 
 
-def _run_all(executor: Executor, items: list[BatchItem], in_flight: int) -> Iterator[tuple[BatchItem, Future]]:
-    """Submit the items, at most ``in_flight`` at a time, and yield each with its future as it finishes.
-
-    Keeping no more runs submitted than there are workers means that a stopped
-    batch (Ctrl-C) has no queued run left to start while the pool shuts down.
-    """
-    queue = iter(items)
-    pending: dict[Future, BatchItem] = {}
-
-    def submit_next() -> None:
-        item = next(queue, None)
-        if item is not None:
-            pending[executor.submit(run_item, item, tuple(plugin_dirs()))] = item
-
-    for _ in range(max(in_flight, 1)):
-        submit_next()
-    while pending:
-        done, _ = wait(pending, return_when=FIRST_COMPLETED)
-        for future in done:
-            item = pending.pop(future)
-            submit_next()
-            yield item, future
+def _submit(executor: Executor, item: BatchItem, retry: bool) -> Future:
+    return executor.submit(run_item, item, tuple(plugin_dirs()), retry)
 
 
 def _batch_record(item: BatchItem, failed: set[str]) -> dict:
@@ -335,36 +308,3 @@ def run_batch(
     if outcome.failures:
         raise BatchFailedError(outcome.failures)
     return outcome.summary
-
-
-@contextmanager
-def dask_executor(address: str, connect_timeout_s: float = 30.0) -> Iterator[Executor]:
-    """A ``concurrent.futures`` executor on the Dask cluster whose scheduler is at ``address``.
-
-    Each run needs a worker process of its own (libsumo: one simulation per
-    process), so every worker must run one thread: ``dask worker ADDRESS
-    --nthreads 1`` (or ``LocalCluster(processes=True, threads_per_worker=1)``).
-
-    Raises
-    ------
-    ValueError
-        No scheduler answers at ``address`` within ``connect_timeout_s``, the
-        cluster has no workers, or a worker runs more than one thread.
-    """
-    from dask.distributed import Client
-
-    try:
-        client = Client(address, timeout=connect_timeout_s)
-    except OSError as err:  # refused, unreachable, timed out (TimeoutError is an OSError)
-        raise ValueError(f"--scheduler {address}: no Dask scheduler answers there ({err}); start one with "
-                         f"`dask scheduler` and its workers with `dask worker ADDRESS --nthreads 1`") from None
-    with client:
-        threads = client.nthreads()
-        if not threads:
-            raise ValueError(f"--scheduler {address}: the cluster has no workers; start some with "
-                             f"`dask worker {address} --nthreads 1`")
-        multi = {worker: n for worker, n in threads.items() if n != 1}
-        if multi:
-            raise ValueError(f"--scheduler {address}: workers {multi} run several threads, but libsumo allows one "
-                             f"simulation per process: start them with `dask worker {address} --nthreads 1`")
-        yield client.get_executor(pure=False)
