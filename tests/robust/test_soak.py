@@ -1,0 +1,63 @@
+"""The soak (runner.bench.soak): its checks catch what they claim, a short soak passes, the full one is ``slow``."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from estimators.frame import SIGNALS
+from estimators.registry import create
+from runner.bench.soak import (
+    MAX_RSS_GROWTH, SoakChecker, covariances, figures, positive_definite, soak, soak_faults,
+)
+
+
+def test_positive_definite_of_scalars_and_2x2():
+    assert positive_definite((np.array([1.0, 0.0, -1.0, np.nan]),)).tolist() == [True, False, False, False]
+    p00, p01, p11 = np.array([2.0, 1.0, 1.0, np.inf]), np.array([1.0, 1.0, 0.0, 0.0]), np.array([1.0, 1.0, 1.0, 1.0])
+    assert positive_definite((p00, p01, p11)).tolist() == [True, False, True, False]
+
+
+def test_the_faults_cover_every_signal_with_every_kind():
+    faults = soak_faults()
+    assert {(f.signal, f.kind) for f in faults} == {(s, k) for s in SIGNALS
+                                                   for k in ("outlier", "burst", "dropout", "stuck")}
+
+
+def test_the_checker_counts_a_nan_estimate_and_a_covariance_that_is_not_positive_definite():
+    estimator = create("imm_ckf")
+    estimator._allocate(3)  # the state of three slots, without a vehicle (the checker reads only covariances)
+    estimator.reset(np.arange(3))
+    found = covariances(estimator)
+    assert found, "the IMM filter holds covariances"
+    name, parts = next(iter(found.items()))
+    parts[0][..., 1] = -1.0  # truck 1's covariance is no longer positive definite
+    loop = SimpleNamespace(slots=SimpleNamespace(active=np.array([True, True, False])),
+                           components=SimpleNamespace(bank=SimpleNamespace(estimators_={"v": estimator})))
+    checker = SoakChecker(step_s=0.1, marks_s=(0.1, 0.2))
+    estimates = {"v": {"slope_rad": np.array([0.0, np.nan, np.nan]), "reset": np.array([False, False, True])}}
+    checker(loop, estimates)
+    assert checker.nan_estimates == 1  # truck 1; truck 2 is not on the road
+    assert checker.non_positive_definite >= 1 and checker.truck_steps == 2
+    assert any(f"v.{name} not SPD" in example for example in checker.examples)
+
+
+@pytest.mark.sumo
+def test_a_short_soak_passes(tmp_path):
+    checker = soak(4, 120.0, tmp_path)
+    line, ok = figures(checker, 4, 120.0, 1.0)
+    assert ok, (line, checker.examples)
+    assert checker.truck_steps > 1000 and checker.covariances_checked > checker.truck_steps
+    assert line.endswith("PASS") and "nan_estimates=0" in line and "non_spd=0" in line
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_the_full_soak(tmp_path):
+    """500 trucks, two simulated hours (``make soak`` prints the same figures)."""
+    checker = soak(500, 7200.0, tmp_path)
+    line, ok = figures(checker, 500, 7200.0, 1.0)
+    assert ok, (line, checker.examples)
+    assert checker.rss_growth() < MAX_RSS_GROWTH
