@@ -43,6 +43,7 @@ from runner.experiment.variants import expand_presets, parse_variants
 from runner.truck.driver import DriverExcitation
 from runner.truck.faults import FaultSpec, paper_faults
 from runner.truck.sensor_config import SensorConfig
+from sumo_net.arguments import MAX_SEED
 from sumo_net.files import read_toml
 from sumo_net.fleet_spec import FleetSpec
 from sumo_net.spec import NetworkSpec
@@ -50,8 +51,6 @@ from sumo_net.user_scenario import UserNetworkSpec
 
 #: Top-level keys of one experiment.
 TOP_KEYS = {"name", "seed", "run", "network", "fleet", "driver", "sensors", "faults", "estimators", "scoring"}
-#: Largest seed (SUMO's ``--seed`` is a 32-bit signed integer).
-MAX_SEED = 2**31 - 1
 #: The table of grid axes (expanded by :mod:`runner.experiment.grid`, not part of one experiment).
 GRID_TABLE = "grid"
 
