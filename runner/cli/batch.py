@@ -32,8 +32,6 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from analysis.rundir import BATCH_FILE, DATASET_DIR, RUN_COLUMN, RUN_FILE, SUMMARY_FILE
     from runner.execute.batch import dask_executor, execute_batch, plan_batch
 
-    if args.workers < 1:
-        raise ValueError(f"--workers = {args.workers}: must be at least 1")
     out = Path(args.out)
     items = plan_batch(args.experiments or [None], args.seeds, out)
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} worker processes"
