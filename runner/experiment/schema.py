@@ -147,9 +147,6 @@ def _table(doc: dict, key: str, source: str) -> dict:
 
 def _network(doc: dict, source: str, base: Path) -> tuple[NetworkSpec | UserNetworkSpec, str]:
     table = _table(doc, "network", source)
-    if "net" in table and "spec" in table:
-        raise ExperimentError(f"{source}: [network] give spec or net, not both (spec = {table['spec']!r}, "
-                              f"net = {table['net']!r})")
     if "net" in table:
         try:
             network = UserNetworkSpec.validate(table, source, base)
