@@ -16,6 +16,7 @@ the composite Simpson rule on a fine grid.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,6 +95,8 @@ def element_pieces(elements: list[dict], source: str, min_radius_m: float = MIN_
     expanded: list[tuple[str, float, float]] = []  # (kind, length, kappa or nan for clothoid)
     for index, element in enumerate(elements):
         where = f"{source}: element {index}"
+        if not isinstance(element, dict):
+            raise ValueError(f"{where} = {element!r} must be a table {{type = ..., ...}}")
         kind = element.get("type")
         if kind == "straight":
             _check_keys(element, {"type", "length_m"}, where)
@@ -144,13 +147,24 @@ def _check_keys(element: dict, allowed: set[str], where: str) -> None:
                          f"for type {element.get('type')!r}")
 
 
+def finite_number(value: object) -> float | None:
+    """``value`` as a finite float; None for a bool, a non-number, NaN, ±inf or an int too large for a float."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
+
+
 def _positive(element: dict, key: str, where: str) -> float:
     if key not in element:
         raise ValueError(f"{where}: missing field '{key}'")
-    value = element[key]
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{where}: field '{key}' = {value!r} must be a positive number")
-    return float(value)
+    value = finite_number(element[key])
+    if value is None or value <= 0:
+        raise ValueError(f"{where}: field '{key}' = {element[key]!r} must be a positive number")
+    return value
 
 
 def _signed_curvature(element: dict, where: str, min_radius_m: float) -> float:

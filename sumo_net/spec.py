@@ -46,7 +46,7 @@ from importlib import resources
 from pathlib import Path
 
 from sumo_net.files import read_toml
-from sumo_net.alignment import MIN_TRUCK_RADIUS_M, Piece, element_pieces
+from sumo_net.alignment import MIN_TRUCK_RADIUS_M, Piece, element_pieces, finite_number
 
 #: Route classes a route may declare.
 ROUTE_CLASSES = ("highway", "mountain_pass", "rolling", "coupled")
@@ -193,10 +193,16 @@ def _number(data: dict, key: str, where: str, positive: bool = False, default: f
         if default is None:
             raise ValueError(f"{where}: missing field '{key}'")
         return default
-    value = data[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (positive and not value > 0):
-        raise ValueError(f"{where}: field '{key}' = {value!r} must be a {'positive ' if positive else ''}number")
-    return float(value)
+    value = finite_number(data[key])
+    if value is None or (positive and not value > 0):
+        raise ValueError(f"{where}: field '{key}' = {data[key]!r} must be a finite {'positive ' if positive else ''}"
+                         "number")
+    return value
+
+
+def _numbers(values: object) -> bool:
+    """``values`` is a list of finite numbers."""
+    return isinstance(values, list) and all(finite_number(v) is not None for v in values)
 
 
 def _text(data: dict, key: str, where: str) -> str:
@@ -226,14 +232,14 @@ def _road(data: dict, where: str, min_radius_m: float) -> RoadSpec:
     where = f"{where} '{road_id}'"
     grades = data.get("grades_pct")
     tangents = data.get("tangents_m", [])
-    if not isinstance(grades, list) or not grades or not all(isinstance(g, (int, float)) for g in grades):
+    if not _numbers(grades) or not grades:
         raise ValueError(f"{where}: field 'grades_pct' = {grades!r} must be a non-empty list of numbers")
-    if not isinstance(tangents, list) or len(tangents) != len(grades) - 1:
+    if not _numbers(tangents) or len(tangents) != len(grades) - 1:
         raise ValueError(f"{where}: field 'tangents_m' = {tangents!r} must list "
                          f"len(grades_pct) - 1 = {len(grades) - 1} lengths")
     curves = data.get("vertical_curve_m", 100.0)
-    curves = [curves] * (len(grades) - 1) if isinstance(curves, (int, float)) else curves
-    if not isinstance(curves, list) or len(curves) != len(grades) - 1:
+    curves = [curves] * (len(grades) - 1) if finite_number(curves) is not None else curves
+    if not _numbers(curves) or len(curves) != len(grades) - 1:
         raise ValueError(f"{where}: field 'vertical_curve_m' = {curves!r} must be a number "
                          "or one length per grade change")
     if not isinstance(data.get("elements"), list) or not data["elements"]:

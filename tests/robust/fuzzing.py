@@ -97,11 +97,9 @@ def apply(document: dict, changes: Sequence[tuple[tuple, Any]]) -> dict:
                     break
                 node = node[part]
             else:
-                if not isinstance(node, dict):
-                    break
-                if not isinstance(node.get(part), (dict, list)):
-                    node[part] = {}
-                node = node[part]
+                if not isinstance(node, dict) or (part in node and not isinstance(node[part], (dict, list))):
+                    break  # a value an earlier change set stays as it is
+                node = node.setdefault(part, {})
         else:
             if isinstance(node, dict) and not isinstance(path[-1], int):
                 if value is DELETE:
