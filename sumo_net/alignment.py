@@ -97,7 +97,10 @@ def element_pieces(elements: list[dict], source: str, min_radius_m: float = MIN_
         where = f"{source}: element {index}"
         if not isinstance(element, dict):
             raise ValueError(f"{where} = {element!r} must be a table {{type = ..., ...}}")
-        kind = element.get("type")
+        if "type" not in element:
+            raise ValueError(f"{where}: missing field 'type' (one of the elements straight, arc, clothoid, "
+                             "serpentine)")
+        kind = element["type"]
         if kind == "straight":
             _check_keys(element, {"type", "length_m"}, where)
             expanded.append(("straight", _positive(element, "length_m", where), 0.0))

@@ -65,6 +65,7 @@ Reading and checking (:func:`read_vehicle_log`):
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -196,7 +197,8 @@ def _check_time(time_s: np.ndarray, source: str) -> None:
     if (steps <= 0).any():
         row = int(np.flatnonzero(steps <= 0)[0]) + 1
         raise LogError(f"{source}: column 'time_s' is not strictly increasing at row {row} "
-                       f"({time_s[row]:.9g} after {time_s[row - 1]:.9g}); sort the log by time and drop repeated samples")
+                       f"({time_s[row]:.9g} after {time_s[row - 1]:.9g}); sort the log by time and drop repeated "
+                       "samples")
 
 
 def segment_starts(time_s: np.ndarray, max_gap_s: float) -> np.ndarray:
@@ -208,7 +210,7 @@ def speed_derivative(time_s: np.ndarray, speed_mps: np.ndarray, segment_start: n
     """dv/dt by ``numpy.gradient(v, t, edge_order=2)`` on each segment (NaN on segments of < 3 samples)."""
     accel = np.full(time_s.shape, np.nan)
     bounds = np.r_[np.flatnonzero(segment_start), len(time_s)]
-    for start, end in zip(bounds[:-1], bounds[1:]):
+    for start, end in itertools.pairwise(bounds):
         if end - start >= 3:
             accel[start:end] = np.gradient(speed_mps[start:end], time_s[start:end], edge_order=2)
     return accel
@@ -227,7 +229,7 @@ def slope_from_altitude(time_s: np.ndarray, speed_mps: np.ndarray, altitude_m: n
     s = np.r_[0.0, np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(time_s))]
     known = np.isfinite(altitude_m)
     s_known, h_known = s[known], altitude_m[known]
-    advancing = np.r_[True, np.diff(s_known) > 0]
+    advancing = np.diff(s_known, prepend=-np.inf) > 0  # (empty when no altitude is known)
     s_known, h_known = s_known[advancing], h_known[advancing]
     if s_known.size < 2:
         return np.full(time_s.shape, np.nan)
@@ -246,7 +248,8 @@ def _has(table: pd.DataFrame, limit: int = 12) -> str:
 
 def _check_layout(table: pd.DataFrame, source: str) -> bool:
     """Refuse a log without rows or without the required columns; True when it gives the engine torque."""
-    needed = f"a log needs {', '.join(REQUIRED_COLUMNS)} and either engine_torque_nm with gear_ratio or traction_force_n"
+    needed = (f"a log needs {', '.join(REQUIRED_COLUMNS)} and either engine_torque_nm with gear_ratio "
+              "or traction_force_n")
     if table.empty:
         raise LogError(f"{source}: the log has no rows, only the header ({_has(table) or 'no columns'}); {needed}")
     missing = [c for c in REQUIRED_COLUMNS if c not in table.columns]
