@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 RUN_DIR ?= runs/default
 
-.PHONY: run test test-fast lint bench bench-quick clean
+.PHONY: run test test-fast lint soak bench bench-quick clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,10 @@ bench-quick: $(VENV)/.installed
 # lint: ruff with the rules of pyproject.toml's [tool.ruff]; it must report nothing.
 lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
+
+# soak: 500 trucks for 2 simulated hours with faults on every sensor, checked on every step (long).
+soak: $(VENV)/.installed
+	$(PY) -m runner.bench.soak --trucks 500 --duration-s 7200
 
 # bench: loop and estimator speed (ratios against baselines in the same run), batch speed-up on
 # 1 vs 2 workers, and the peak memory of a 1 h, 500-truck run (several minutes in all).

@@ -39,12 +39,14 @@ same pose.  ``class`` is one of :data:`ROUTE_CLASSES`.
 
 from __future__ import annotations
 
+import functools
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from sumo_net.alignment import MIN_TRUCK_RADIUS_M, Piece, element_pieces
+from sumo_net.files import read_toml
+from sumo_net.alignment import MIN_TRUCK_RADIUS_M, Piece, element_pieces, finite_number
 
 #: Route classes a route may declare.
 ROUTE_CLASSES = ("highway", "mountain_pass", "rolling", "coupled")
@@ -114,8 +116,8 @@ class NetworkSpec:
         top = {"name", "step_m", "lateral_accel_mps2", "min_edge_m", "max_edge_m", "min_radius_m",
                "nodes", "roads", "routes"}
         _no_unknown(data, top, source)
-        settings = {k: _number(data, k, source, positive=True)
-                    for k in top - {"name", "nodes", "roads", "routes"} if k in data}
+        numbers = top - {"name", "nodes", "roads", "routes"}
+        settings = {k: _number(data, k, source, positive=True) for k in numbers if k in data}
         if settings.get("step_m", 2.0) > 5.0:
             raise ValueError(f"{source}: step_m = {settings['step_m']!r} must be at most 5 m")
         min_radius = settings.get("min_radius_m", MIN_TRUCK_RADIUS_M)
@@ -156,13 +158,10 @@ class NetworkSpec:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"network spec file not found: {path}")
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as err:
-            raise ValueError(f"{path}: not valid TOML ({err})") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_toml(path), source=str(path))
 
     @classmethod
+    @functools.cache
     def default(cls) -> NetworkSpec:
         """The built-in default network (``sumo_net/specs/default.toml``)."""
         text = resources.files("sumo_net").joinpath("specs/default.toml").read_text(encoding="utf-8")
@@ -178,7 +177,8 @@ def _no_unknown(data: dict, allowed: set[str], where: str) -> None:
         raise ValueError(f"{where}: expected a table, got {data!r}")
     unknown = sorted(set(data) - allowed)
     if unknown:
-        raise ValueError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
+        raise ValueError(f"{where}: unknown key {unknown[0]!r} (= {data[unknown[0]]!r}; "
+                         f"allowed: {', '.join(sorted(allowed))})")
 
 
 def _list(data: dict, key: str, where: str) -> list:
@@ -193,17 +193,23 @@ def _number(data: dict, key: str, where: str, positive: bool = False, default: f
         if default is None:
             raise ValueError(f"{where}: missing field '{key}'")
         return default
-    value = data[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (positive and not value > 0):
-        raise ValueError(f"{where}: field '{key}' = {value!r} must be a {'positive ' if positive else ''}number")
-    return float(value)
+    value = finite_number(data[key])
+    if value is None or (positive and not value > 0):
+        raise ValueError(f"{where}: field '{key}' = {data[key]!r} must be a finite {'positive ' if positive else ''}"
+                         "number")
+    return value
+
+
+def _numbers(values: object) -> bool:
+    """``values`` is a list of finite numbers."""
+    return isinstance(values, list) and all(finite_number(v) is not None for v in values)
 
 
 def _text(data: dict, key: str, where: str) -> str:
     value = data.get(key)
     if not isinstance(value, str) or not value or any(c in value for c in " <>&\"'"):
-        raise ValueError(f"{where}: field '{key}' = {value!r} "
-                         "must be a non-empty name without spaces or XML characters")
+        raise ValueError(f"{where}: field '{key}' = {value!r} must be a non-empty name "
+                         "without spaces or XML characters")
     return value
 
 
@@ -220,24 +226,25 @@ def _node(data: dict, where: str) -> NodeSpec:
 
 
 def _road(data: dict, where: str, min_radius_m: float) -> RoadSpec:
-    _no_unknown(data, {"id", "from", "to", "elements", "grades_pct", "tangents_m", "vertical_curve_m", "speed_cap_kmh"},
-                where)
+    keys = {"id", "from", "to", "elements", "grades_pct", "tangents_m", "vertical_curve_m", "speed_cap_kmh"}
+    _no_unknown(data, keys, where)
     road_id = _text(data, "id", where)
     where = f"{where} '{road_id}'"
     grades = data.get("grades_pct")
     tangents = data.get("tangents_m", [])
-    if not isinstance(grades, list) or not grades or not all(isinstance(g, (int, float)) for g in grades):
+    if not _numbers(grades) or not grades:
         raise ValueError(f"{where}: field 'grades_pct' = {grades!r} must be a non-empty list of numbers")
-    if not isinstance(tangents, list) or len(tangents) != len(grades) - 1:
-        raise ValueError(f"{where}: field 'tangents_m' = {tangents!r} "
-                         f"must list len(grades_pct) - 1 = {len(grades) - 1} lengths")
+    if not _numbers(tangents) or len(tangents) != len(grades) - 1:
+        raise ValueError(f"{where}: field 'tangents_m' = {tangents!r} must list "
+                         f"len(grades_pct) - 1 = {len(grades) - 1} lengths")
     curves = data.get("vertical_curve_m", 100.0)
-    curves = [curves] * (len(grades) - 1) if isinstance(curves, (int, float)) else curves
-    if not isinstance(curves, list) or len(curves) != len(grades) - 1:
-        raise ValueError(f"{where}: field 'vertical_curve_m' = {curves!r} "
-                         "must be a number or one length per grade change")
+    curves = [curves] * (len(grades) - 1) if finite_number(curves) is not None else curves
+    if not _numbers(curves) or len(curves) != len(grades) - 1:
+        raise ValueError(f"{where}: field 'vertical_curve_m' = {curves!r} must be a number "
+                         "or one length per grade change")
     if not isinstance(data.get("elements"), list) or not data["elements"]:
-        raise ValueError(f"{where}: field 'elements' must be a non-empty list of element tables")
+        raise ValueError(f"{where}: field 'elements' = {data.get('elements')!r} must be a non-empty list "
+                         "of element tables")
     return RoadSpec(
         id=road_id,
         from_node=_text(data, "from", where),

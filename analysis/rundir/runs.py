@@ -13,6 +13,7 @@ import pandas as pd
 import pyarrow as pa
 
 from analysis.rundir.layout import STEPS_DIR, SUMMARY_FILE, TRIP_COLUMN, TRUCKS_FILE, chunk_name
+from analysis.rundir.records import refuse_corrupt
 from analysis.rundir.steps import by_truck
 from sumo_net.files import write_parquet
 from sumo_net.fleet import trip_vehicle_id
@@ -27,7 +28,8 @@ def read_trucks(run_dir: Path) -> pd.DataFrame:
     path = Path(run_dir) / TRUCKS_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{path}: not found (is {run_dir} a massgrade run directory?)")
-    trucks = pd.read_parquet(path)
+    with refuse_corrupt(path):
+        trucks = pd.read_parquet(path, page_checksum_verification=True)
     if TRIP_COLUMN not in trucks.columns:
         trucks[TRIP_COLUMN] = 0
     if "vehicle_id" not in trucks.columns:
@@ -36,8 +38,8 @@ def read_trucks(run_dir: Path) -> pd.DataFrame:
 
 
 def write_trucks(run_dir: str | Path, table: pa.Table) -> Path:
-    """Write the run's truck table (``trucks.parquet``, atomically)."""
-    return write_parquet(Path(run_dir) / TRUCKS_FILE, table)
+    """Write the run's truck table (``trucks.parquet``, atomically, page checksums)."""
+    return write_parquet(Path(run_dir) / TRUCKS_FILE, table, write_page_checksum=True)
 
 
 def _categorical(table: pa.Table) -> list[str]:
@@ -59,7 +61,8 @@ def write_chunk(run_dir: str | Path, index: int, table: pa.Table) -> str:
     """
     name = chunk_name(index)
     table, row_groups = by_truck(table)
-    write_parquet(Path(run_dir) / STEPS_DIR / name, table, row_groups, use_dictionary=_categorical(table))
+    write_parquet(Path(run_dir) / STEPS_DIR / name, table, row_groups, use_dictionary=_categorical(table),
+                  write_page_checksum=True)
     return name
 
 
@@ -81,7 +84,8 @@ def load_summary(directory: str | Path) -> pd.DataFrame:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: not found ({directory} holds no results: not a finished massgrade run "
                                 f"or batch directory)")
-    summary = pd.read_parquet(path)
+    with refuse_corrupt(path):
+        summary = pd.read_parquet(path)
     if TRIP_COLUMN not in summary.columns and "truck_id" in summary.columns:
         summary.insert(summary.columns.get_loc("truck_id") + 1, TRIP_COLUMN, 0)
     return summary

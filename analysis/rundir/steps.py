@@ -34,7 +34,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from analysis.rundir.layout import STEPS_DIR, TRIP_COLUMN
-from analysis.rundir.records import read_manifest
+from analysis.rundir.records import read_manifest, refuse_corrupt
 from sumo_net.fleet import trip_vehicle_id
 
 #: Recorded rows per truck group (:meth:`StepChunks.groups`).  A group's DataFrame takes about
@@ -47,6 +47,23 @@ ROW_GROUP_ROWS = 8192
 def chunk_paths(run_dir: Path) -> list[Path]:
     """The completed step chunks, in order."""
     return [Path(run_dir) / STEPS_DIR / name for name in read_manifest(run_dir)["chunks"]]
+
+
+def read_chunk(path: Path, columns: list[str] | None = None) -> pa.Table:
+    """One whole step chunk (optionally some columns), its page checksums verified.
+
+    Raises
+    ------
+    CorruptFileError
+        The chunk is truncated, or a page does not match its checksum (one line naming the file).
+    """
+    with refuse_corrupt(path):
+        return pq.read_table(path, columns=columns, page_checksum_verification=True)
+
+
+def _chunk_file(path: Path, metadata: pq.FileMetaData) -> pq.ParquetFile:
+    """A chunk opened with its parsed footer, verifying page checksums on read."""
+    return pq.ParquetFile(path, metadata=metadata, page_checksum_verification=True)
 
 
 def truck_ranks(truck_id: pa.ChunkedArray | pa.Array) -> np.ndarray:
@@ -163,7 +180,10 @@ class StepChunks:
     def __init__(self, run_dir: str | Path) -> None:
         self.run_dir = Path(run_dir)
         self.paths = chunk_paths(self.run_dir)
-        self._metadata = [pq.read_metadata(path) for path in self.paths]
+        self._metadata = []
+        for path in self.paths:
+            with refuse_corrupt(path):
+                self._metadata.append(pq.read_metadata(path))
         self._ranges = [_truck_ranges(metadata) for metadata in self._metadata]
 
     @property
@@ -189,7 +209,8 @@ class StepChunks:
         for path, metadata, groups in zip(self.paths, self._metadata, self.row_groups(trucks)):
             if not groups:
                 continue
-            table = pq.ParquetFile(path, metadata=metadata).read_row_groups(groups, columns=read)
+            with refuse_corrupt(path):
+                table = _chunk_file(path, metadata).read_row_groups(groups, columns=read)
             if wanted is not None:
                 table = table.filter(pc.is_in(table["truck_id"], value_set=pa.array(wanted, pa.string())))
             tables.append(table)
@@ -215,7 +236,8 @@ class StepChunks:
         """Recorded rows per truck, indexed by truck id in sorted order (reads only ``truck_id``)."""
         counts: dict[str, int] = {}
         for path, metadata in zip(self.paths, self._metadata):
-            ids = pq.ParquetFile(path, metadata=metadata).read(columns=["truck_id"])["truck_id"]
+            with refuse_corrupt(path):
+                ids = _chunk_file(path, metadata).read(columns=["truck_id"])["truck_id"]
             found = pc.value_counts(ids)
             values = found.field("values")
             names = (values.dictionary.take(values.indices) if pa.types.is_dictionary(values.type)
@@ -268,4 +290,7 @@ def truck_groups(run_dir: Path, max_rows: int | None = None) -> list[list[str]]:
 def step_columns(run_dir: Path) -> list[str]:
     """Names of the recorded step columns (from the first chunk's schema)."""
     paths = chunk_paths(run_dir)
-    return pq.read_schema(paths[0]).names if paths else []
+    if not paths:
+        return []
+    with refuse_corrupt(paths[0]):
+        return pq.read_schema(paths[0]).names

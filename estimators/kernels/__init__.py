@@ -153,8 +153,8 @@ def step_bank(bank, frame, features):
 
 
 __all__ = [
-    "FAMILY_OF", "KernelPlan", "RowInputs", "backend", "compiled", "kernel_array", "rows_supported", "step_alone", "step_bank",
-    "step_rows", "using", "warm_up",
+    "FAMILY_OF", "KernelPlan", "RowInputs", "backend", "compiled", "kernel_array", "rows_supported", "step_alone",
+    "step_bank", "step_rows", "using", "warm_up",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, __all__, {

@@ -11,6 +11,7 @@ from collections.abc import Iterator
 
 from analysis.metrics.summary import fleet_table, format_fleet_table
 from runner.cli.exit_codes import EXIT_INTERRUPTED
+from sumo_net import arguments
 
 
 @contextmanager
@@ -31,8 +32,6 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from analysis.rundir import BATCH_FILE, DATASET_DIR, RUN_COLUMN, RUN_FILE, SUMMARY_FILE
     from runner.execute.batch import dask_executor, execute_batch, plan_batch
 
-    if args.workers < 1:
-        raise ValueError(f"--workers = {args.workers}: must be at least 1")
     out = Path(args.out)
     items = plan_batch(args.experiments or [None], args.seeds, out)
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} worker processes"
@@ -67,8 +66,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "batch", help="run every grid point of the experiments in worker processes (resumes); one dataset")
     batch.add_argument("experiments", nargs="*", help="experiment TOML files, [grid] expanded "
                        "(default: the built-in default)")
-    batch.add_argument("--seeds", type=int, nargs="+", help="seed axis replacing each file's own seed or [grid] seed")
-    batch.add_argument("--workers", type=int, default=2, help="worker processes (one SUMO each); "
+    batch.add_argument("--seeds", type=arguments.seed, nargs="+",
+                       help="seed axis replacing each file's own seed or [grid] seed")
+    batch.add_argument("--workers", type=arguments.positive_int, default=2, help="worker processes (one SUMO each); "
                        "ignored with --scheduler")
     batch.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (e.g. tcp://host:8786); "
                        "its workers need one thread each: dask worker ADDRESS --nthreads 1")

@@ -24,6 +24,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     if args.resume and not args.out:
         raise ValueError("--resume needs --out DIR: the run directory to continue")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: is a file, not a run directory")
     result = run_experiment(experiment, out, progress=not args.quiet, resume=args.resume)
     o = result.outcome
     rate = o.truck_steps / o.wall_s if o.wall_s else 0.0
@@ -40,8 +42,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if o.interrupted:
         print(f"massgrade: stopped by {o.interrupted} at t = {o.last_t_s:.1f} s; chunks up to there are in "
               f"{out}/{STEPS_DIR}")
-        resume = f"massgrade run {args.experiment or ''} --out {out} --resume".replace("  ", " ")
-        print(f"massgrade: continue with: {resume}")
+        again = f"massgrade run {args.experiment or ''} --out {out} --resume".replace("  ", " ")
+        print(f"massgrade: continue with: {again}")
         return EXIT_INTERRUPTED
     return 0
 

@@ -51,14 +51,13 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-import pyarrow.parquet as pq
 
 from analysis.metrics.summary import summarize_run
 from analysis.rundir import (
     CHUNK_GLOB, EXPERIMENT_FILE, SCENARIO_DIR, STEPS_DIR, TRIP_COLUMN, TRUCKS_FILE, chunk_index, chunk_paths,
-    estimate_variant, read_experiment, read_manifest, read_run_record, read_trucks, remove_results, replay_dir_name,
-    sensor_column, time_order, vehicle_column, write_chunk, write_experiment, write_manifest, write_run_record,
-    write_summary,
+    estimate_variant, read_chunk, read_experiment, read_manifest, read_run_record, read_trucks, remove_results,
+    replay_dir_name, sensor_column, time_order, vehicle_column, write_chunk, write_experiment, write_manifest,
+    write_run_record, write_summary,
 )
 from estimators.bank import TRUE_MASS, VariantSpec, validate_variants
 from estimators.frame import FLAGS, MAP_SIGNALS, SIGNALS, VEHICLE_FIELDS
@@ -232,12 +231,12 @@ def _replay_chunks(run_dir: Path, stepper: FrameStepper, out_dir: Path, code_of:
     paths = chunk_paths(run_dir)
     written, rows, last_t, differing = [], 0, None, set()
     with ThreadPoolExecutor(max_workers=2) as io:
-        reading = io.submit(pq.read_table, paths[0]) if paths else None
+        reading = io.submit(read_chunk, paths[0]) if paths else None
         writing = None
         for k, path in enumerate(paths):
             table = reading.result()
             if k + 1 < len(paths):
-                reading = io.submit(pq.read_table, paths[k + 1])
+                reading = io.submit(read_chunk, paths[k + 1])
             replayed, differ = _replay_chunk(table, stepper, code_of, step_s, checked, recorded_names, grade_map)
             if writing is not None:
                 written.append(writing.result())

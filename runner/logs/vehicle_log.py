@@ -219,7 +219,7 @@ def slope_from_altitude(time_s: np.ndarray, speed_mps: np.ndarray, altitude_m: n
     s = np.r_[0.0, np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(time_s))]
     known = np.isfinite(altitude_m)
     s_known, h_known = s[known], altitude_m[known]
-    advancing = np.r_[True, np.diff(s_known) > 0]
+    advancing = np.diff(s_known, prepend=-np.inf) > 0  # (empty when no altitude is known)
     s_known, h_known = s_known[advancing], h_known[advancing]
     if s_known.size < 2:
         return np.full(time_s.shape, np.nan)
@@ -238,8 +238,8 @@ def _has(table: pd.DataFrame, limit: int = 12) -> str:
 
 def _check_layout(table: pd.DataFrame, source: str) -> bool:
     """Refuse a log without rows or without the required columns; True when it gives the engine torque."""
-    needed = (f"a log needs {', '.join(REQUIRED_COLUMNS)} and either engine_torque_nm with gear_ratio or "
-              "traction_force_n")
+    needed = (f"a log needs {', '.join(REQUIRED_COLUMNS)} and either engine_torque_nm with gear_ratio "
+              "or traction_force_n")
     if table.empty:
         raise LogError(f"{source}: the log has no rows, only the header ({_has(table) or 'no columns'}); {needed}")
     missing = [c for c in REQUIRED_COLUMNS if c not in table.columns]
