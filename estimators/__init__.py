@@ -18,9 +18,9 @@ from estimators.exports import lazy_exports
 __all__ = [
     "CHECKS", "ENTRY_POINT_GROUP", "FLAGS", "FLAG_OUTPUTS", "GRAVITY", "MAP_AIDED", "MAP_SIGNALS", "OPTIONAL_SIGNALS",
     "PRESETS", "REGISTRY", "REQUIRED", "SIGNALS", "SLOPE_FILTER_KINDS", "TORQUE_BALANCE_SIGNALS", "TRUE_MASS",
-    "TUNED_IMM", "TUNED_SLOPE", "VEHICLE_FIELDS", "Estimator", "EstimatorBank", "EstimatorCheckError", "Frame",
-    "FrameFeatures", "Kind", "PluginError", "SyntheticLog", "VariantSpec", "VehicleParams", "aero_drag", "all_finite",
-    "axle_side_forces", "check_estimator", "cornering_drag", "coupled_log", "create", "default_variants",
+    "TUNED_IMM", "TUNED_SLOPE", "VARIANT_KEYS", "VEHICLE_FIELDS", "Estimator", "EstimatorBank", "EstimatorCheckError",
+    "Frame", "FrameFeatures", "Kind", "PluginError", "SyntheticLog", "VariantSpec", "VehicleParams", "aero_drag",
+    "all_finite", "axle_side_forces", "check_estimator", "cornering_drag", "coupled_log", "create", "default_variants",
     "estimator_class", "grade_resistance", "installed_kind_names", "is_import_path", "lateral_velocity", "lazy_exports",
     "longitudinal_acceleration", "paper_truck", "plugin_dirs", "preset_params", "preset_variants", "presets_of",
     "remember_wheel_speed", "require", "require_pair", "resolve", "rolling_resistance", "rotating_mass", "slip_angle",
@@ -30,7 +30,8 @@ __all__ = [
 
 __getattr__, __dir__ = lazy_exports(__name__, __all__, {
     "estimators.bank": (
-        "TRUE_MASS", "EstimatorBank", "VariantSpec", "default_variants", "preset_variants", "validate_variants",
+        "TRUE_MASS", "VARIANT_KEYS", "EstimatorBank", "VariantSpec", "default_variants", "preset_variants",
+        "validate_variants",
     ),
     "estimators.base": (
         "FLAG_OUTPUTS", "TORQUE_BALANCE_SIGNALS", "Estimator", "all_finite", "require", "require_pair",

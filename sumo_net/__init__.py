@@ -20,13 +20,14 @@
 """
 
 from sumo_net.alignment import MIN_TRUCK_RADIUS_M, Alignment, element_pieces
+from sumo_net.arguments import MAX_SEED, OneLineParser
 from sumo_net.files import (
-    write_atomically, write_csv_atomic, write_figure_png, write_json, write_parquet, write_text_atomic,
+    read_toml, write_atomically, write_csv_atomic, write_figure_png, write_json, write_parquet, write_text_atomic,
 )
 from sumo_net.fleet import (
     SUMO_ENERGY_AIR_DENSITY, FleetEntry, draw_fleet, energy_params, read_fleet, trip_vehicle_id, write_routes,
 )
-from sumo_net.fleet_spec import FLEET_KEYS, DriverSpec, FleetSpec
+from sumo_net.fleet_spec import FLEET_KEYS, MAX_TRUCKS, DriverSpec, FleetSpec
 from sumo_net.layout import Layout
 from sumo_net.lookup import TruthLookup
 from sumo_net.netbuild import node_line, run_netconvert, sumo_binary
@@ -40,11 +41,11 @@ from sumo_net.user_net import load_user_network
 from sumo_net.user_scenario import UserNetworkSpec, scenario_for
 
 __all__ = [
-    "FLEET_KEYS", "MIN_TRUCK_RADIUS_M", "RIGID_6T", "ROUTE_CLASSES", "SUMO_ENERGY_AIR_DENSITY", "TRACTOR_40T",
-    "TRUCK_CLASSES", "Alignment", "DriverSpec", "FleetEntry", "FleetSpec", "Layout", "NetworkSpec", "Scenario",
-    "TruckClass", "TruthLookup", "UserNetworkSpec", "VerticalProfile", "build_scenario", "draw_fleet", "element_pieces",
-    "energy_params", "format_table", "geometry_summary", "load_user_network", "node_line", "read_fleet",
-    "run_netconvert", "scenario_for", "show_scenario", "sumo_binary", "trip_vehicle_id", "write_atomically",
-    "write_csv_atomic", "write_figure_png", "write_json", "write_parquet", "write_routes", "write_sumocfg",
-    "write_text_atomic",
+    "FLEET_KEYS", "MAX_SEED", "MAX_TRUCKS", "MIN_TRUCK_RADIUS_M", "RIGID_6T", "ROUTE_CLASSES",
+    "SUMO_ENERGY_AIR_DENSITY", "TRACTOR_40T", "TRUCK_CLASSES", "Alignment", "DriverSpec", "FleetEntry", "FleetSpec",
+    "Layout", "NetworkSpec", "OneLineParser", "Scenario", "TruckClass", "TruthLookup", "UserNetworkSpec",
+    "VerticalProfile", "build_scenario", "draw_fleet", "element_pieces", "energy_params", "format_table",
+    "geometry_summary", "load_user_network", "node_line", "read_fleet", "read_toml", "run_netconvert", "scenario_for",
+    "show_scenario", "sumo_binary", "trip_vehicle_id", "write_atomically", "write_csv_atomic", "write_figure_png",
+    "write_json", "write_parquet", "write_routes", "write_sumocfg", "write_text_atomic",
 ]

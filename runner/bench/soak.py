@@ -14,8 +14,11 @@ Checked on every step (:class:`SoakChecker`, the ``on_step`` hook of
 
 * **NaN estimates**: a float output of a variant (estimate, variance, mode
   probability, offset) that is NaN on a step where the variant does not flag
-  ``reset`` for that truck;
-* **covariances**: every covariance an estimator holds — a scalar ``P_``, or
+  ``reset`` for that truck, once it has been finite for the truck (an estimator
+  may report NaN until information supports an estimate, e.g. ``joint_ekf``);
+  a truck entering a slot starts unsupported again;
+* **covariances**: every covariance an estimator holds — a scalar ``P_``, a full
+  (k, k, N) matrix ``P_`` (positive definite: all eigenvalues > 0), or
   the components ``<X>00_``, ``<X>01_``, ``<X>11_`` of a symmetric 2×2 matrix
   (symmetric by construction: one off-diagonal element is stored) — must be
   positive definite and finite: p > 0, or p00 > 0 and p00·p11 − p01² > 0;
@@ -41,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from estimators.base import Estimator
-from estimators.frame import SIGNALS
+from estimators.frame import MAP_SIGNALS, SIGNALS
 from runner.bench.memory import memory_experiment
 from runner.experiment.schema import Experiment
 from runner.truck.faults import FaultSpec
@@ -55,6 +58,8 @@ SIGNAL_SCALE = {
     "accel_long_mps2": 3.0, "yaw_rate_radps": 0.2, "steering_angle_rad": 0.1, "lat_accel_mps2": 3.0,
     "gnss_speed_mps": 5.0, "gnss_altitude_m": 30.0,
 }
+#: The frame signals a truck's sensors give (the grade map's are not a sensor's).
+SENSOR_SIGNALS = tuple(signal for signal in SIGNALS if signal not in MAP_SIGNALS)
 #: Steps recorded: one in this many.
 RECORD_EVERY = 10
 #: Largest allowed growth of the peak RSS from the first half of the run to the second (10 %).
@@ -63,9 +68,9 @@ _COVARIANCE_TRIPLE = re.compile(r"^(.*)00_$")
 
 
 def soak_faults(rate_per_h: float = FAULT_RATE_PER_H) -> list[FaultSpec]:
-    """Outliers, bursts, dropouts and stuck values on every frame signal, ``rate_per_h`` each."""
+    """Outliers, bursts, dropouts and stuck values on every sensor signal of the frame, ``rate_per_h`` each."""
     faults = []
-    for signal in SIGNALS:
+    for signal in SENSOR_SIGNALS:
         scale = SIGNAL_SCALE[signal]
         faults += [
             FaultSpec(kind="outlier", signal=signal, rate_per_h=rate_per_h, magnitude=scale),
@@ -85,7 +90,7 @@ def soak_experiment(n_trucks: int, duration_s: float) -> Experiment:
 
 
 def covariances(estimator: Estimator) -> dict[str, tuple[np.ndarray, ...]]:
-    """The covariances an estimator holds: name -> (p,) for ``P_``, (p00, p01, p11) for a 2×2 one."""
+    """The covariances an estimator holds: name -> (p,) for ``P_`` (scalar or (k, k, N)), (p00, p01, p11) for a 2×2."""
     found = {"P_": (estimator.P_,)} if isinstance(getattr(estimator, "P_", None), np.ndarray) else {}
     for name in vars(estimator):
         match = _COVARIANCE_TRIPLE.match(name)
@@ -96,7 +101,13 @@ def covariances(estimator: Estimator) -> dict[str, tuple[np.ndarray, ...]]:
 
 
 def positive_definite(parts: tuple[np.ndarray, ...]) -> np.ndarray:
-    """Elementwise: the scalar (p,) or symmetric 2×2 (p00, p01, p11) is finite and positive definite."""
+    """Per truck: the scalar (p,), the (k, k, N) matrix (P,) or the symmetric 2×2 (p00, p01, p11) is finite and
+    positive definite."""
+    if len(parts) == 1 and parts[0].ndim == 3:
+        matrices = np.moveaxis(parts[0], -1, 0)
+        finite = np.isfinite(matrices).all(axis=(1, 2))
+        eigen = np.linalg.eigvalsh(np.where(finite[:, None, None], matrices, 1.0))
+        return finite & (eigen > 0).all(axis=1)
     if len(parts) == 1:
         return np.isfinite(parts[0]) & (parts[0] > 0)
     p00, p01, p11 = parts
@@ -129,9 +140,13 @@ class SoakChecker:
     non_positive_definite: int = 0
     examples: list = dataclasses.field(default_factory=list)
     rss_marks_kib: dict = dataclasses.field(default_factory=dict)
+    _supported: dict = dataclasses.field(default_factory=dict)
+    _was_active: np.ndarray | None = None
 
     def __call__(self, loop, estimates: dict[str, dict[str, np.ndarray]]) -> None:
         active = loop.slots.active
+        entered = active & ~(self._was_active if self._was_active is not None else np.zeros_like(active))
+        self._was_active = active.copy()
         self.steps += 1
         self.truck_steps += int(active.sum())
         for variant, outputs in estimates.items():
@@ -139,7 +154,10 @@ class SoakChecker:
             for output, values in outputs.items():
                 if values.dtype == bool:
                     continue
-                bad = active & np.isnan(values) & ~flagged
+                supported = self._supported.setdefault((variant, output), np.zeros_like(active))
+                supported &= ~entered
+                bad = active & np.isnan(values) & ~flagged & supported
+                supported |= active & np.isfinite(values)
                 self._count("nan_estimates", int(bad.sum()), f"{variant}.{output} NaN")
         for variant, estimator in loop.components.bank.estimators_.items():
             for name, parts in covariances(estimator).items():

@@ -11,8 +11,11 @@
 :mod:`~runner.cli.run`: ``massgrade run`` and ``massgrade summary``
 """
 
-from runner.cli.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED
+from runner.cli.exit_codes import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED
 from runner.cli.init import INIT_FILE, write_default_experiment
-from runner.cli.main import build_parser, main
+from runner.cli.main import ERROR_LOG, build_parser, main
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "INIT_FILE", "build_parser", "main", "write_default_experiment"]
+__all__ = [
+    "ERROR_LOG", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "INIT_FILE", "build_parser", "main",
+    "write_default_experiment",
+]

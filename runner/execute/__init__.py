@@ -15,11 +15,12 @@ from runner.execute.batch import (
 from runner.execute.budget import error_budget, fleet_scores, select_variants
 from runner.execute.replay import checked_variants, default_out_dir, replay_run, run_stepper, trip_codes, variants_key
 from runner.execute.resynthesis import recorded_setup, synthesize_chunks
-from runner.execute.run import ReportError, run_experiment, write_run_report
+from runner.execute.run import ReportError, prepare_scenario, run_experiment, write_run_report
 
 __all__ = [
     "BatchFailedError", "BatchItem", "ReportError", "batch_items", "checked_variants", "dask_executor",
-    "default_out_dir", "error_budget", "execute_batch", "fleet_scores", "is_complete", "plan_batch", "recorded_setup",
+    "default_out_dir", "error_budget", "execute_batch", "fleet_scores", "is_complete", "plan_batch", "prepare_scenario",
+    "recorded_setup",
     "replay_run", "run_batch", "run_experiment", "run_item", "run_stepper", "select_variants", "synthesize_chunks",
     "trip_codes", "variants_key", "write_run_report",
 ]

@@ -11,12 +11,13 @@ from runner.experiment.configs import RunConfig, ScoringConfig
 from runner.experiment.estimators_file import read_estimators
 from runner.experiment.grid import expand_grid, load_grid, run_name, with_value
 from runner.experiment.schema import (
-    Experiment, ExperimentError, default_experiment_text, load_experiment, parse_experiment, read_experiment_document,
+    TOP_KEYS, Experiment, ExperimentError, default_experiment_text, load_experiment, parse_experiment,
+    read_experiment_document,
 )
 from runner.experiment.variants import expand_presets, import_path_kinds
 
 __all__ = [
-    "Experiment", "ExperimentError", "RunConfig", "ScoringConfig", "default_experiment_text", "expand_grid",
+    "TOP_KEYS", "Experiment", "ExperimentError", "RunConfig", "ScoringConfig", "default_experiment_text", "expand_grid",
     "expand_presets", "import_path_kinds", "load_experiment", "load_grid", "parse_experiment", "read_estimators",
     "read_experiment_document", "run_name", "with_value",
 ]

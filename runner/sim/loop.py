@@ -11,23 +11,17 @@ One step of :func:`simulate` does, for every truck on the road at once::
     bank.step(frame)                         # every estimator variant on the same frame
     recorder.add(...)                        # truth, readings, estimates
 
-SUMO's car-following is the driver and the plant is the truck: each step
-the plant gives SUMO the highest speed the truck can reach next step
-(``setMaxSpeed``, from full load in the engaged gear, zero traction during a
-shift), SUMO chooses the speed under that cap (leaders, junctions, curve
-limits ahead), and the plant then finds the torque, gear and brake force
-that produce it.  Only on the step a shift starts can SUMO be ahead of the
-plant; :meth:`runner.truck.plant.TruckPlant.sync_speed` then adopts SUMO's speed and
-the run counts it (``plant_speed_corrections`` in ``run.json``).
+SUMO's car-following is the driver and the plant is the truck: the plant caps
+SUMO's next speed at what the truck can reach (``setMaxSpeed``: full load in the
+engaged gear, zero traction in a shift), SUMO chooses under the cap, and the
+plant finds the torque, gear and brake force that produce it.  Only as a shift
+starts can SUMO be ahead: :meth:`runner.truck.plant.TruckPlant.sync_speed` then
+adopts SUMO's speed (counted as ``plant_speed_corrections`` in ``run.json``).
 
-Driver imperfection (Krauss ``sigma``) is switched off for every truck as it
-departs: dawdling makes the speed jitter by ±0.5 m/s² step to step, which is
-not how a truck on cruise control drives, and the plant would faithfully turn
-it into torque noise.
-
-A run can be stopped with Ctrl-C or SIGTERM: the loop finishes the step,
-writes the buffered rows as a last chunk and marks the manifest
-``interrupted`` with the simulated time it reached.
+Krauss ``sigma`` is switched off as a truck departs (dawdling is ±0.5 m/s²
+speed jitter, which the plant would turn into torque noise).  Ctrl-C or
+SIGTERM: the loop finishes the step, writes the buffered rows as a last
+chunk and marks the manifest ``interrupted`` at the time it reached.
 """
 
 from __future__ import annotations
@@ -82,8 +76,7 @@ def stop_on_signals() -> Iterator[dict]:
     """Turn SIGINT and SIGTERM into a flag the loop checks once per step.
 
     Only the main thread may set signal handlers; in another thread (a Dask
-    worker runs tasks in threads) the flag stays unset and signals keep
-    their handlers.
+    worker's task) the flag stays unset and signals keep their handlers.
     """
     state: dict = {"signal": None}
     if threading.current_thread() is not threading.main_thread():

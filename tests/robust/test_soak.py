@@ -7,14 +7,16 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from estimators.frame import SIGNALS
+from estimators.frame import MAP_SIGNALS, SIGNALS
 from estimators.registry import create
 from runner.bench.soak import (
     MAX_RSS_GROWTH, SoakChecker, covariances, figures, positive_definite, soak, soak_faults,
 )
 
 
-def test_positive_definite_of_scalars_and_2x2():
+def test_positive_definite_of_scalars_2x2_and_full_matrices():
+    full = np.stack([np.eye(3), np.diag([1.0, -1.0, 1.0]), np.full((3, 3), np.nan)], axis=-1)
+    assert positive_definite((full,)).tolist() == [True, False, False]
     assert positive_definite((np.array([1.0, 0.0, -1.0, np.nan]),)).tolist() == [True, False, False, False]
     p00, p01, p11 = np.array([2.0, 1.0, 1.0, np.inf]), np.array([1.0, 1.0, 0.0, 0.0]), np.array([1.0, 1.0, 1.0, 1.0])
     assert positive_definite((p00, p01, p11)).tolist() == [True, False, True, False]
@@ -22,7 +24,7 @@ def test_positive_definite_of_scalars_and_2x2():
 
 def test_the_faults_cover_every_signal_with_every_kind():
     faults = soak_faults()
-    assert {(f.signal, f.kind) for f in faults} == {(s, k) for s in SIGNALS
+    assert {(f.signal, f.kind) for f in faults} == {(s, k) for s in SIGNALS if s not in MAP_SIGNALS
                                                    for k in ("outlier", "burst", "dropout", "stuck")}
 
 
@@ -37,10 +39,12 @@ def test_the_checker_counts_a_nan_estimate_and_a_covariance_that_is_not_positive
     loop = SimpleNamespace(slots=SimpleNamespace(active=np.array([True, True, False])),
                            components=SimpleNamespace(bank=SimpleNamespace(estimators_={"v": estimator})))
     checker = SoakChecker(step_s=0.1, marks_s=(0.1, 0.2))
-    estimates = {"v": {"slope_rad": np.array([0.0, np.nan, np.nan]), "reset": np.array([False, False, True])}}
+    checker(loop, {"v": {"slope_rad": np.array([np.nan, 0.0, 0.0]), "reset": np.zeros(3, bool)}})
+    assert checker.nan_estimates == 0  # truck 0 not yet supported since it entered
+    estimates = {"v": {"slope_rad": np.array([np.nan, np.nan, np.nan]), "reset": np.array([False, False, True])}}
     checker(loop, estimates)
-    assert checker.nan_estimates == 1  # truck 1; truck 2 is not on the road
-    assert checker.non_positive_definite >= 1 and checker.truck_steps == 2
+    assert checker.nan_estimates == 1  # truck 1, finite before; truck 0 never was; truck 2 is not on the road
+    assert checker.non_positive_definite >= 1 and checker.truck_steps == 4
     assert any(f"v.{name} not SPD" in example for example in checker.examples)
 
 
