@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 RUN_DIR ?= runs/default
 
-.PHONY: run test test-fast lint soak bench bench-quick clean
+.PHONY: run test test-fast test-long lint soak bench bench-quick clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,10 @@ test: $(VENV)/.installed
 # test-fast: the tests that start no SUMO, netconvert or other process and take seconds (markers in pyproject.toml).
 test-fast: $(VENV)/.installed
 	$(PY) -m pytest -q -m "not sumo and not slow"
+
+# test-long: the runs of many minutes that `make test` leaves out (the full soak, 10,000 examples per reader).
+test-long: $(VENV)/.installed
+	$(PY) -m pytest -q -m long
 
 # bench-quick: the estimators on every path (estimate, replay, live loop at N = 48 and 1000, imm_ckf
 # against its filterpy twin), one line each, in a few minutes; the kernels' compile or cache load first.

@@ -63,7 +63,7 @@ VALUES = st.recursive(
 
 def budgets() -> list:
     """The two example budgets of a reader's test: fast (``make test``) and slow (marked ``slow``)."""
-    return [pytest.param(FAST_EXAMPLES, id="fast"), pytest.param(SLOW_EXAMPLES, id="slow", marks=pytest.mark.slow)]
+    return [pytest.param(FAST_EXAMPLES, id="fast"), pytest.param(SLOW_EXAMPLES, id="slow", marks=[pytest.mark.slow, pytest.mark.long])]
 
 
 def run_property(budget: int, strategy: st.SearchStrategy, check: Callable[[Any], None]) -> None:

@@ -59,6 +59,7 @@ def test_a_short_soak_passes(tmp_path):
 
 @pytest.mark.sumo
 @pytest.mark.slow
+@pytest.mark.long
 def test_the_full_soak(tmp_path):
     """500 trucks, two simulated hours (``make soak`` prints the same figures)."""
     checker = soak(500, 7200.0, tmp_path)
