@@ -65,7 +65,6 @@ MAP_AIDED: dict[str, tuple[type[Estimator], dict[str, object]]] = {
     "ckf_dynamic_map": (MapCKFDynamic, dict(_DYNAMIC)),
     "imm_ckf_map": (MapIMMCKF, dict(REGISTRY["imm_ckf"][1])),
 }
-_BUILT_IN = {**REGISTRY, **MAP_AIDED}
 
 
 #: The default of a hyperparameter that has none (:meth:`Kind.hyperparameters`).
@@ -100,6 +99,11 @@ class Kind:
         return {name: self.defaults.get(name, signature[name].default) for name in self.cls.hyperparameter_names()}
 
 
+def _built_in() -> dict[str, tuple[type[Estimator], dict[str, object]]]:
+    """Every built-in kind: :data:`REGISTRY` (the default variants) and :data:`MAP_AIDED`, as they are now."""
+    return {**REGISTRY, **MAP_AIDED}
+
+
 def resolve(kind: str) -> Kind:
     """The built-in kind, the import path ``"module:Class"`` or the installed entry point named ``kind``.
 
@@ -109,15 +113,16 @@ def resolve(kind: str) -> Kind:
         Unknown kind (the message lists the known ones), or a plugin that does not
         load (:class:`estimators.plugins.PluginError`).
     """
-    if kind in _BUILT_IN:
-        cls, defaults = _BUILT_IN[kind]
+    built_in = _built_in()
+    if kind in built_in:
+        cls, defaults = built_in[kind]
         return Kind(kind, cls, dict(defaults), "built-in")
     if plugins.is_import_path(kind):
         return Kind(kind, plugins.load_import_path(kind), {}, "import path")
     points = plugins.entry_points()
     if kind in points:
         return Kind(kind, plugins.load_entry_point(points[kind]), {}, plugins.entry_point_origin(points[kind]))
-    raise ValueError(f"unknown estimator kind {kind!r}; known: {sorted(_BUILT_IN) + sorted(points)}, or an import "
+    raise ValueError(f"unknown estimator kind {kind!r}; known: {sorted(built_in) + sorted(points)}, or an import "
                      "path 'package.module:ClassName'")
 
 
@@ -128,7 +133,8 @@ def estimator_class(kind: str) -> type[Estimator]:
 
 def installed_kind_names() -> list[str]:
     """The built-in kinds (map-aided ones last), then the installed entry points not shadowed by a built-in name."""
-    return list(_BUILT_IN) + sorted(set(plugins.entry_points()) - set(_BUILT_IN))
+    built_in = _built_in()
+    return list(built_in) + sorted(set(plugins.entry_points()) - set(built_in))
 
 
 def check_params(kind: str, params: Mapping[str, object]) -> type[Estimator]:

@@ -186,7 +186,12 @@ def test_tiny_run_settling_and_shares_agree_with_a_per_truck_recomputation(tiny_
     both = mass.dropna(subset=list(SETTLING_BANDS))
     assert (both["t_conv_2pct_s"] >= both["t_conv_5pct_s"]).all()
     assert mass.loc[mass["converged"].fillna(False).astype(bool), "t_conv_5pct_s"].notna().all()
-    assert (summary["gated_share"] + summary["updated_share"] <= 1.0).all()
+    # One gate over the whole measurement: a step is updated or gated, not both.  The joint EKFs gate their wheel
+    # speed and their accelerometer apart, so one of their steps can be both.
+    one_gate = ~summary["kind"].isin(["joint_ekf", "joint_ekf_calibrated"])
+    assert one_gate.any() and (~one_gate).any()
+    assert (summary.loc[one_gate, "gated_share"] + summary.loc[one_gate, "updated_share"] <= 1.0).all()
+    assert (summary[["gated_share", "updated_share"]] <= 1.0).all().all()
     assert ((summary["gated_share"] > 0) & (summary["updated_share"] > 0)).any()
     checked = mass[mass["estimator"].isin(["mffrls", "mffrls_offset"])]
     assert checked["t_conv_5pct_s"].notna().any() and checked["t_conv_5pct_s"].isna().any()

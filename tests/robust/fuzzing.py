@@ -62,8 +62,9 @@ VALUES = st.recursive(
 
 
 def budgets() -> list:
-    """The two example budgets of a reader's test: fast (``make test``) and slow (marked ``slow``)."""
-    return [pytest.param(FAST_EXAMPLES, id="fast"), pytest.param(SLOW_EXAMPLES, id="slow", marks=[pytest.mark.slow, pytest.mark.long])]
+    """The two example budgets of a reader's test: fast (``make test``) and slow (``slow`` and ``long``)."""
+    slow = pytest.param(SLOW_EXAMPLES, id="slow", marks=[pytest.mark.slow, pytest.mark.long])
+    return [pytest.param(FAST_EXAMPLES, id="fast"), slow]
 
 
 def run_property(budget: int, strategy: st.SearchStrategy, check: Callable[[Any], None]) -> None:

@@ -354,7 +354,11 @@ def test_record_every_k_keeps_every_kth_step_and_k_times_fewer_rows(runs, base_s
     kept = base_steps[base_steps["t_s"].isin(times)].reset_index(drop=True)
     assert len(decimated) == len(kept)
     assert len(base_steps) / len(decimated) == pytest.approx(DECIMATION, rel=0.02)
-    # the loop still steps every 0.1 s: the kept rows are the full run's rows, value for value
+    # the loop still steps every 0.1 s: the kept rows are the full run's rows, value for value (in (truck, time)
+    # order: a chunk lays its rows out by truck, and the two runs cut their chunks at other times)
+    order = ["truck_id", "t_s"]
+    decimated, kept = (frame.astype({"truck_id": str}).sort_values(order, kind="stable").reset_index(drop=True)
+                       for frame in (decimated, kept))
     pd.testing.assert_frame_equal(decimated, kept, check_categorical=False)
     manifest = read_manifest(decimated_dir)
     assert manifest["record_every"] == DECIMATION and manifest["rows"] == len(decimated)
