@@ -182,10 +182,19 @@ def _describe(shape: object) -> str:
     return {bool: "true or false", float: "a number (not NaN)", str: "a string"}[shape]
 
 
+def _optional(cls: type[Estimator], name: str) -> bool:
+    """Whether ``cls.__init__`` annotates hyperparameter ``name`` as optional (``... | None``): None switches it off."""
+    parameter = inspect.signature(cls.__init__).parameters.get(name)
+    return parameter is not None and "None" in str(parameter.annotation)
+
+
 def _check_values(kind: Kind, overrides: Mapping[str, object]) -> None:
-    """ValueError naming the first override whose type or shape is not that of the hyperparameter's default."""
+    """ValueError naming the first override whose type or shape is not that of the hyperparameter's default
+    (None passes where the class annotates the hyperparameter as optional)."""
     defaults = kind.hyperparameters()
     for name, value in overrides.items():
+        if value is None and _optional(kind.cls, name):
+            continue
         shape = _shape_of(defaults[name])
         if shape is not None and not _fits(value, shape):
             raise ValueError(f"estimator {kind.name!r}: hyperparameter {name} = {value!r} must be {_describe(shape)}")

@@ -100,7 +100,8 @@ class DynamicSlopeFilter(SlopeFilter):
     needs_mass = True
 
     def __init__(self, process_noise=PAPER_PROCESS_NOISE, measurement_noise=PAPER_MEASUREMENT_NOISE,
-                 gate=PAPER_GATE, compensator_weight=PAPER_COMPENSATOR_WEIGHT, initial_speed_var: float = 1.0,
+                 gate=PAPER_GATE, compensator_weight: tuple[float, ...] | None = PAPER_COMPENSATOR_WEIGHT,
+                 initial_speed_var: float = 1.0,
                  initial_slope_std_rad: float = 0.05, process_noise_basis: str = "step",
                  reset_after_s: float = DEFAULT_RESET_AFTER_S):
         super().__init__(process_noise=process_noise, measurement_noise=measurement_noise, gate=gate,

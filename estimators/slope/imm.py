@@ -74,7 +74,8 @@ class IMMCKF(GaussianSlopeEstimator):
 
     def __init__(self, process_noise=PAPER_PROCESS_NOISE, measurement_noise=PAPER_MEASUREMENT_NOISE,
                  gate=PAPER_GATE, transition=PAPER_TRANSITION, initial_mode_probabilities=(0.5, 0.5),
-                 compensator_weight=PAPER_COMPENSATOR_WEIGHT, initial_speed_var: float = 1.0,
+                 compensator_weight: tuple[float, ...] | None = PAPER_COMPENSATOR_WEIGHT,
+                 initial_speed_var: float = 1.0,
                  initial_slope_std_rad: float = 0.05, process_noise_basis: str = "step",
                  dynamic_process_noise=None, reset_after_s: float = DEFAULT_RESET_AFTER_S):
         super().__init__(process_noise=process_noise, measurement_noise=measurement_noise, gate=gate,
