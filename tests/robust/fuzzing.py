@@ -68,9 +68,13 @@ def budgets() -> list:
 
 
 def run_property(budget: int, strategy: st.SearchStrategy, check: Callable[[Any], None]) -> None:
-    """Run ``check`` on ``budget`` examples of ``strategy`` (no database, no deadline)."""
+    """Run ``check`` on ``budget`` examples of ``strategy`` (no database, no deadline).
 
-    @settings(max_examples=budget, database=None, deadline=None, derandomize=False,
+    The ``make test`` budget draws the same examples on every run (derandomized: CI cannot fail by the luck of
+    the draw); the long budget draws afresh, to find what the fixed set does not.
+    """
+
+    @settings(max_examples=budget, database=None, deadline=None, derandomize=budget == FAST_EXAMPLES,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much])
     @given(strategy)
     def examples(example):
