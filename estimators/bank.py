@@ -17,6 +17,11 @@ bank keeps it (``previous_speed_``) by the rule every slope filter and
 slots' wheel speed after each step), so all of them hold the same values
 as long as the variants are reset and stepped only through the bank.
 
+Honest outputs: given the signals the fleet's sensors measure (``signals``),
+a variant whose quantity lacks a signal its kind ``requires`` reports that
+quantity's outputs (:data:`~estimators.base.QUANTITY_OUTPUTS`) as NaN, a
+number no information supports being worse than none.
+
 On the compiled path (:mod:`estimators.kernels`) the variants of one kernel
 family are stepped in one call (:mod:`estimators.kernels.plan`); variants
 without a kernel (plugins) run their own ``step`` as above.
@@ -25,13 +30,13 @@ without a kernel (plugins) run their own ``step`` as above.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping, Sequence, Set
 
 import numpy as np
 
-from estimators.base import Estimator
+from estimators.base import QUANTITY_OUTPUTS, Estimator, supported_quantities
 from estimators.features import FrameFeatures, remember_wheel_speed
-from estimators.frame import Frame, VehicleParams
+from estimators.frame import SIGNALS, Frame, VehicleParams
 from estimators.kernels import step_bank
 from estimators.presets import PRESETS, preset_params
 from estimators.registry import REGISTRY, check_params, create
@@ -153,21 +158,26 @@ class EstimatorBank:
     ----------
     variants : sequence of VariantSpec or of dicts
         The variants (validated, see :func:`validate_variants`).
+    signals : set of str, optional
+        The frame signals (:data:`~estimators.frame.SIGNALS`) the sensors measure; default all.
 
     Attributes
     ----------
     estimators_ : dict[str, Estimator]
         One estimator per variant name, in stepping order (mass variants first).
+    unsupported_ : dict[str, tuple[str, ...]]
+        Variant -> the outputs ``signals`` do not support (NaN in every step), for the variants that have any.
     previous_speed_ : ndarray (N,)
         Wheel speed of the previous step per slot (NaN after a reset), for the shared
         differentiated wheel speed.
     """
 
-    def __init__(self, variants: Sequence[VariantSpec | Mapping[str, object]]):
+    def __init__(self, variants: Sequence[VariantSpec | Mapping[str, object]], signals: Set[str] | None = None):
         specs = [v if isinstance(v, VariantSpec) else VariantSpec.from_dict(v, f"[[estimators]] #{i + 1}")
                  for i, v in enumerate(variants)]
         validate_variants(specs)
         self.variants = tuple(specs)
+        self.signals = frozenset(SIGNALS if signals is None else signals)
 
     @classmethod
     def default(cls) -> EstimatorBank:
@@ -180,6 +190,12 @@ class EstimatorBank:
         order = sorted(self.variants, key=lambda s: built[s.name].quantity not in _MASS_KINDS)
         self.estimators_: dict[str, Estimator] = {s.name: built[s.name].bind(vehicle) for s in order}
         self._mass_source = {s.name: s.mass_source for s in self.variants}
+        self.unsupported_ = {}
+        for name, est in self.estimators_.items():
+            lacking = [q for q, missing in supported_quantities(type(est), self.signals).items() if missing]
+            outputs = tuple(o for q in lacking for o in QUANTITY_OUTPUTS[q] if o in est.outputs)
+            if outputs:
+                self.unsupported_[name] = outputs
         self.vehicle_ = vehicle
         self.previous_speed_ = np.full(vehicle.n_slots, np.nan)
         return self
@@ -209,4 +225,14 @@ class EstimatorBank:
                     mass = self.vehicle_.mass_true_kg if source == TRUE_MASS else results.get(source, {}).get("mass_kg")
                 results[name] = est.step(frame, mass, features)
         remember_wheel_speed(self.previous_speed_, frame)
-        return results
+        return self.without_unsupported(results)
+
+    def without_unsupported(self, results: Mapping[str, Mapping[str, np.ndarray]]) -> dict[str, dict]:
+        """``results`` ({variant: {output: array}}) with the :attr:`unsupported_` outputs as new NaN arrays."""
+        if not self.unsupported_:
+            return dict(results)
+        out = {name: dict(outputs) for name, outputs in results.items()}
+        for name, unsupported in self.unsupported_.items():
+            for output in unsupported:
+                out[name][output] = np.full(np.shape(out[name][output]), np.nan)
+        return out

@@ -46,7 +46,7 @@ from __future__ import annotations
 import inspect
 from abc import ABC, abstractmethod
 from typing import TYPE_CHECKING, ClassVar, Self
-from collections.abc import Mapping
+from collections.abc import Mapping, Set
 
 import numpy as np
 
@@ -70,6 +70,9 @@ OUTPUT_KEYS: dict[str, str] = {
     "reset": "the divergence monitor re-initialised the slope filter from this step's measurement",
     "lateral_assumed": "the step's model took the turning terms as zero (no yaw rate, steering or lateral constants)",
 }
+#: Each quantity's estimate outputs: NaN where the frame signals give that quantity no support (``requires``).
+QUANTITY_OUTPUTS: dict[str, tuple[str, ...]] = {"mass": ("mass_kg", "mass_var_kg2"),
+                                                "slope": ("slope_rad", "slope_var_rad2")}
 #: The signals every truck's CAN bus carries that the torque balance needs (a kind's ``requires``).
 TORQUE_BALANCE_SIGNALS = ("engine_torque_Nm", "gear_ratio", "wheel_speed_mps")
 #: The outputs that are bool arrays (the others are float64).
@@ -149,7 +152,7 @@ class Estimator(ABC):
         return f"{type(self).__name__}({args})"
 
 
-def supported_quantities(cls: type[Estimator], signals: set[str]) -> dict[str, tuple[str, ...]]:
+def supported_quantities(cls: type[Estimator], signals: Set[str]) -> dict[str, tuple[str, ...]]:
     """Quantity of ``cls`` -> the signals it needs that are not in ``signals`` (empty: supported)."""
     return {quantity: tuple(s for s in cls.requires.get(quantity, ()) if s not in signals)
             for quantity in cls.quantity.split("+")}

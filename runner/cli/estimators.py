@@ -51,9 +51,12 @@ def listed_kinds(experiment: str | None) -> tuple[list[Kind], list[str]]:
     kinds : list of Kind
         Those that load.
     errors : list of str
-        One line for each that does not (an entry point that raises, an import path that does not import).
+        One line for each that does not (an entry point that raises, an import path that does not import),
+        and, when every kind loads, the first invalid ``[[estimators]]`` table of ``experiment`` (a preset,
+        hyperparameter or mass source that ``massgrade run`` would refuse).
     """
     wanted = {name: "" for name in installed_kind_names()}
+    doc = source = None
     if experiment is not None:
         from runner.experiment.schema import read_experiment_document
         from runner.experiment.variants import import_path_kinds
@@ -66,6 +69,13 @@ def listed_kinds(experiment: str | None) -> tuple[list[Kind], list[str]]:
             kinds.append(resolve(name))
         except ValueError as err:
             errors.append(f"{where}{err}")
+    if doc is not None and not errors:
+        from runner.experiment.variants import parse_variants
+
+        try:
+            parse_variants(doc, source)
+        except ValueError as err:
+            errors.append(str(err))
     return kinds, errors
 
 

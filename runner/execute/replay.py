@@ -64,6 +64,7 @@ from estimators.frame import FLAGS, MAP_SIGNALS, SIGNALS, VEHICLE_FIELDS
 from estimators.registry import estimator_class
 from runner.logs.frames import FrameStepper, LogError
 from runner.sim.grade_lookup import GradeMapLookup
+from runner.truck import SensorConfig
 from sumo_net.files import write_atomically
 from sumo_net.fleet import read_fleet, trip_vehicle_id
 from sumo_net.scenario import Scenario
@@ -152,7 +153,8 @@ def run_stepper(meta: dict, trucks, variants: list[VariantSpec]) -> tuple[FrameS
                 for k, row in enumerate(trucks.to_dict("records"))}
     truck_of = dict(enumerate(trucks["truck_id"].astype(str)))
     capacity = meta["run"]["capacity"] or trucks["truck_id"].nunique()
-    return FrameStepper(variants, vehicles, capacity, truck_of), code_of
+    signals = SensorConfig(**meta["sensors"]).frame_signals(grade_map="estimation" in meta)
+    return FrameStepper(variants, vehicles, capacity, truck_of, signals), code_of
 
 
 def _start_out_dir(run_dir: Path, out_dir: Path, record: dict) -> None:

@@ -26,7 +26,7 @@ would, so the estimates are the same bits.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping, Sequence, Set
 
 import numpy as np
 
@@ -59,6 +59,9 @@ class FrameStepper:
     trucks : mapping, optional
         ``trip -> truck``: a trip that follows one of the same truck in its slot
         starts a trip (:meth:`EstimatorBank.start_trip`) instead of a reset.
+    signals : set of str, optional
+        The frame signals the rows' sensors measure (the bank's ``signals``: the
+        estimates they do not support are NaN); default all.
 
     Attributes
     ----------
@@ -71,11 +74,11 @@ class FrameStepper:
     """
 
     def __init__(self, variants: Sequence[VariantSpec], vehicles: Mapping[int, Mapping[str, float]], capacity: int,
-                 trucks: Mapping[int, str] | None = None):
+                 trucks: Mapping[int, str] | None = None, signals: Set[str] | None = None):
         self.vehicles = vehicles
         self.trucks = trucks or {}
         self.vehicle = VehicleParams.empty(capacity)
-        self.bank = EstimatorBank(variants).bind(self.vehicle)
+        self.bank = EstimatorBank(variants, signals).bind(self.vehicle)
         self._column_of = {variant: {output: estimate_column(variant, output) for output in est.outputs}
                            for variant, est in self.bank.estimators_.items()}
         self.columns = {
@@ -129,6 +132,9 @@ class FrameStepper:
         if compiled() and rows_supported(self.bank):
             self._step_series(starts, dt, np.asarray(slot, dtype=np.int64), np.asarray(truck, dtype=np.int64),
                               signals, out)
+            for variant, outputs in self.bank.unsupported_.items():
+                for output in outputs:
+                    out[self._column_of[variant][output]][:] = np.nan
             return out
         for start, end in zip(starts, ends):
             at, codes = slot[start:end], truck[start:end]

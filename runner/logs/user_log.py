@@ -17,7 +17,8 @@ How its rows become frames (:class:`estimators.frame.Frame`):
   inertias are NaN for this run (the joint EKF then takes m_rot = 0).
 * **Support.** An estimate whose quantity the log's signals do not support
   (the kind's ``requires``: e.g. no accelerometer for the regressions on
-  a_sen and the slope filters) is NaN (:func:`support_lines` says which).
+  a_sen and the slope filters) is NaN (the bank's ``signals``: the signals
+  with a finite value in the log; :func:`support_lines` says which).
 
 Scores (when a reference exists): per estimator and quantity over the samples
 at least ``warmup_s`` after the first, the metrics ``estimate`` of
@@ -87,7 +88,7 @@ def run_estimators(log: VehicleLog, vehicle: VehicleFile, variants: list[Variant
     if log.traction_given:
         params.update(final_drive=1.0, driveline_efficiency=1.0, wheel_radius_m=1.0, engine_inertia_kgm2=np.nan,
                       gearbox_inertia_kgm2=np.nan, wheel_inertia_kgm2=np.nan)
-    stepper = FrameStepper(vehicle_variants(variants, vehicle), {0: params}, 1)
+    stepper = FrameStepper(vehicle_variants(variants, vehicle), {0: params}, 1, signals=log_signals(log))
     intervals = log.sample_intervals_s
     dt = np.r_[np.median(intervals), intervals]
     gaps = np.flatnonzero(log.segment_start[1:]) + 1  # rows after a gap: an empty frame goes before each
@@ -101,13 +102,10 @@ def run_estimators(log: VehicleLog, vehicle: VehicleFile, variants: list[Variant
     real[gaps + np.arange(len(gaps))] = False
     estimates = {"time_s": log.time_s}
     for spec in stepper.bank.variants:
-        missing = supported_quantities(estimator_class(spec.kind), log_signals(log))
-        for output, (suffix, scale, quantity, _unit) in ESTIMATE_OUTPUTS.items():
+        for output, (suffix, scale, _quantity, _unit) in ESTIMATE_OUTPUTS.items():
             column = estimate_column(spec.name, output)
             if column in outputs:
-                values = outputs[column][real] * scale
-                estimates[estimate_column(spec.name, suffix)] = np.full_like(values, np.nan) if missing.get(
-                    quantity) else values
+                estimates[estimate_column(spec.name, suffix)] = outputs[column][real] * scale
     return pd.DataFrame(estimates)
 
 

@@ -31,6 +31,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, fields
 
+from estimators.frame import MAP_SIGNALS
+
 
 @dataclass(frozen=True)
 class SensorConfig:
@@ -158,6 +160,18 @@ class SensorConfig:
         except ValueError as err:
             raise ValueError(f"{source}: {err}") from None
 
+    def frame_signals(self, grade_map: bool = False) -> frozenset[str]:
+        """The frame signals (:data:`estimators.frame.SIGNALS`) a run with this sensor set gives the estimators.
+
+        The CAN signals (:data:`CAN_SIGNALS`) always; each sensor's own signals
+        (:data:`SWITCHED_SIGNALS`) where its switch is on; the grade map's
+        (:data:`estimators.frame.MAP_SIGNALS`) with ``grade_map``.  The others
+        read NaN in every frame, so no estimate may rest on them.
+        """
+        switched = (signal for switch, signals in SWITCHED_SIGNALS.items() if getattr(self, switch)
+                    for signal in signals)
+        return frozenset((*CAN_SIGNALS, *switched, *(MAP_SIGNALS if grade_map else ())))
+
     @classmethod
     def perfect(cls) -> SensorConfig:
         """Every error zero: readings equal the truth (wheel speed valid at any speed, no pitch)."""
@@ -166,8 +180,18 @@ class SensorConfig:
 
 #: Fields that must be strictly positive (rates and time constants, not error levels).
 POSITIVE_FIELDS = ("gnss_rate_hz", "gnss_altitude_drift_time_s", "gnss_altitude_jump_time_s")
+#: The frame signals every truck's CAN bus carries.
+CAN_SIGNALS = ("engine_torque_Nm", "engine_speed_rpm", "gear_ratio", "wheel_speed_mps")
+#: Each switch that says whether a truck has a sensor, and the frame signals that sensor gives.
+SWITCHED_SIGNALS: dict[str, tuple[str, ...]] = {
+    "accelerometer": ("accel_long_mps2",),
+    "yaw_rate_sensor": ("yaw_rate_radps",),
+    "steering_sensor": ("steering_angle_rad",),
+    "lateral_accelerometer": ("lat_accel_mps2",),
+    "gnss": ("gnss_speed_mps", "gnss_altitude_m"),
+}
 #: The switches that say which sensors a truck has.
-CHANNEL_SWITCHES = ("accelerometer", "yaw_rate_sensor", "steering_sensor", "lateral_accelerometer", "gnss")
+CHANNEL_SWITCHES = tuple(SWITCHED_SIGNALS)
 
 
 def _zero_errors() -> dict[str, object]:

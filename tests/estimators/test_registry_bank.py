@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from estimators.bank import EstimatorBank, VariantSpec, default_variants
+from estimators.frame import SIGNALS
 from estimators.registry import REGISTRY, create
 
 
@@ -54,3 +55,26 @@ def test_inactive_slot_state_is_kept(small_log):
     assert not out["updated"][1] and not out["gated"][1]
     for b, a in zip(before, (*est.state_, est.mu_)):
         np.testing.assert_array_equal(b[..., 1], a[..., 1])
+
+
+def test_a_quantity_the_signals_do_not_support_is_nan_and_the_rest_unchanged(small_log):
+    """Without an accelerometer: FFRLS mass and the CKF slope are NaN; rls_mf (torque balance only) is untouched."""
+    variants = [VariantSpec("mffrls", "mffrls"), VariantSpec("rls_mf", "rls_mf"),
+                VariantSpec("ckf", "ckf_dynamic", mass_source="mffrls")]
+    no_accel = set(SIGNALS) - {"accel_long_mps2"}
+    full = EstimatorBank(variants).bind(small_log.vehicle)
+    lacking = EstimatorBank(variants, signals=no_accel).bind(small_log.vehicle)
+    assert full.unsupported_ == {}
+    assert lacking.unsupported_ == {"mffrls": ("mass_kg", "mass_var_kg2"), "ckf": ("slope_rad", "slope_var_rad2")}
+    steps = 0
+    for frame in small_log.frames():
+        expected, got = full.step(frame), lacking.step(frame)
+        for name, outputs in expected.items():
+            for output, values in outputs.items():
+                if output in lacking.unsupported_.get(name, ()):
+                    assert np.isnan(got[name][output]).all()
+                    assert np.isfinite(values).any() or steps < 5  # the number the mask replaces existed
+                else:
+                    np.testing.assert_array_equal(got[name][output], values)
+        steps += 1
+    assert steps > 100

@@ -229,5 +229,6 @@ def test_run_with_budget_true_writes_it_and_the_report_section(workdir):
     assert main(["run", "with_budget.toml", "--out", "with_budget", "--quiet"]) == 0
     table = pd.read_csv(workdir / "with_budget" / "budget" / BUDGET_CSV)
     assert set(table["source"]) == {"all", "none", "torque", "engine_speed", "wheel"}  # can_only: no IMU, no faults
+    assert set(table["estimator"]) == {"smoothed"}  # the others need the accelerometer: NaN, nothing to budget
     report = (workdir / "with_budget" / "report.md").read_text()
-    assert "## Error budget" in report and "budget/budget_mass.png" in report
+    assert "## Error budget" in report and "budget/budget_slope.png" in report

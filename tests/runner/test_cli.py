@@ -207,6 +207,23 @@ def test_bad_experiment_exits_2_naming_the_file_key_and_value(tmp_path, capsys, 
     assert not out.exists(), "the experiment must be rejected before anything is built"
 
 
+#: The cases of :data:`BAD_EXPERIMENTS` in ``[[estimators]]``, and a robust RLS's scale factor out of range.
+BAD_VARIANTS = [c for c in BAD_EXPERIMENTS if "[[estimators]]" in c[1]] + [
+    ("huber-k-not-positive", '[[estimators]]\nname = "m"\nkind = "mffrls_scaled"\nparams = { huber_k = -1.5 }\n',
+     ["[[estimators]]", "huber_k", "-1.5"])]
+
+
+@pytest.mark.parametrize("text,expected", [c[1:] for c in BAD_VARIANTS], ids=[c[0] for c in BAD_VARIANTS])
+def test_estimators_command_refuses_the_variants_run_would_refuse(tmp_path, capsys, text, expected):
+    assert len(BAD_VARIANTS) >= 5
+    experiment = _write(tmp_path / "bad.toml", text)
+    assert main(["estimators", str(experiment)]) == EXIT_BAD_INPUT
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("massgrade: error: ") and "\n" not in error
+    for part in [str(experiment), *expected]:
+        assert part in error, f"{part!r} not in {error!r}"
+
+
 @pytest.mark.sumo
 def test_missing_experiment_file_exits_2_naming_it(tmp_path, capsys):
     absent = tmp_path / "absent_experiment.toml"

@@ -55,11 +55,11 @@ kind = "ckf_kinematic"
 """
 
 
-def _experiment(estimators_toml: str, tmp: Path):
+def _experiment(estimators_toml: str, tmp: Path, sensors: str = "standard"):
     path = tmp / "est.toml"
     path.write_text(estimators_toml)
     doc = {"name": "replay", "seed": 3, "run": {"duration_s": 40.0, "rows_per_chunk": 100},
-           "fleet": {"n_trucks": 4}, "faults": "paper", "scoring": {"warmup_s": 10.0},
+           "fleet": {"n_trucks": 4}, "faults": "paper", "scoring": {"warmup_s": 10.0}, "sensors": {"preset": sensors},
            "estimators": [{k: v for k, v in vars(s).items()} for s in read_estimators(path)]}
     return parse_experiment(doc, "replay.toml", Path.cwd())
 
@@ -217,3 +217,21 @@ def test_a_replay_stopped_half_way_leaves_no_earlier_replays_results(runs, tmp_p
     assert read_manifest(out)["status"] == "running"
     with pytest.raises(FileNotFoundError, match=SUMMARY_FILE):
         read_summary(out)  # what compare and report read
+
+
+@pytest.mark.sumo
+def test_a_can_only_run_records_nan_for_what_its_signals_do_not_support_and_replays_it(tmp_path):
+    """No accelerometer: the regression's mass and the kinematic filter's slope are NaN, live and in replay;
+    rls_mf, which needs only the CAN signals, estimates both."""
+    experiment = _experiment(OWN + '\n[[estimators]]\nname = "rls_mf"\nkind = "rls_mf"\n', tmp_path, "can_only")
+    run_experiment(experiment, tmp_path / "run", progress=False)
+    steps = read_steps(tmp_path / "run")
+    active = steps["sensor.wheel_speed_mps"].notna()
+    assert active.sum() > 100
+    for column in ("mffrls.mass_kg", "mffrls.mass_var_kg2", "imm_ckf.slope_rad", "ckf_kinematic.slope_rad"):
+        assert steps[column].isna().all(), column
+    assert steps.loc[active, "rls_mf.mass_kg"].notna().all() and steps.loc[active, "rls_mf.slope_rad"].notna().any()
+    summary = load_summary(tmp_path / "run")  # scored samples have a finite estimate: none for ckf_kinematic
+    assert set(summary["estimator"]) == {"rls_mf"} and summary["rmse"].notna().all()
+    outcome = replay_run(tmp_path / "run", out_dir=tmp_path / "replayed")
+    assert outcome.differing == [] and len(outcome.checked) == 4

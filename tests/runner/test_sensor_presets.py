@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from estimators.frame import SIGNALS
+from estimators.frame import MAP_SIGNALS, SIGNALS
 from runner.experiment.schema import ExperimentError, parse_experiment
 from runner.truck.lateral import LateralModel
 from runner.truck.plant import TruckPlant
@@ -50,6 +50,8 @@ def drive(config: SensorConfig, n: int = 4, steps: int = 50, seed: int = 3, radi
 def test_each_preset_gives_exactly_the_channels_it_promises(preset):
     frames, _ = drive(PRESETS[preset])
     assert set(PROMISED) == set(PRESETS)
+    assert PRESETS[preset].frame_signals() == set(PROMISED[preset])
+    assert PRESETS[preset].frame_signals(grade_map=True) == {*PROMISED[preset], *MAP_SIGNALS}
     for name in SIGNALS:
         values = np.array([getattr(f, name) for f in frames[1:]])
         if name in PROMISED[preset]:
