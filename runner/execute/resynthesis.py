@@ -6,13 +6,16 @@ a step, the experiment seed, the truck's and trip's keys and the truck's own
 sample count only.  A run recorded at every step (``record_every = 1``)
 holds that truth at full rate: the plant's (``true.<plant field>``), the
 lateral model's (``true.<lateral field>``), SUMO's slope ``true.slope_rad`` and
-the altitude ``z_m``.  :class:`FrameSynthesizer` rebuilds, step by step, the
-:class:`~runner.truck.plant.PlantState` and
-:class:`~runner.truck.lateral.LateralState` of the recorded slots, assigns a
-trip's sensor and fault constants where a new trip enters a slot (as the
-runner's admission does) and reads the sensors and faults of that step.
-With the run's own ``[sensors]`` and ``[[faults]]`` every re-synthesized
-signal equals the recorded ``sensor.*`` column bit for bit.
+the altitude ``z_m``.  :func:`read_truth` reads it once and lays the rows
+out trip by trip, each trip's in time order (a trip's sample index is its
+rank there); :func:`synthesize` then gives every trip a slot of its own,
+draws its sensor and fault constants as the runner's admission does, and
+reads its sensors and faults over the whole trip at once
+(:meth:`~runner.truck.sensors.SensorSuite.read_rows`,
+:meth:`~runner.truck.faults.FaultInjector.apply_rows`), any number of
+times with other sensor configurations.  With the run's own ``[sensors]``
+and ``[[faults]]`` every re-synthesized signal equals the recorded
+``sensor.*`` column bit for bit.
 
 State fields the recorder does not write (the axle loads of the lateral
 state) are NaN: the sensor model reads none of them.
@@ -86,73 +89,123 @@ def check_resynthesizable(run_dir: Path) -> None:
                        f"{', '.join(missing)} (recorded by an older massgrade; run it again)")
 
 
-def _state(cls, table: dict[str, np.ndarray], n_slots: int, slots: np.ndarray):
-    """A ``cls`` (PlantState or LateralState) over ``n_slots`` with the rows' recorded truth at ``slots``."""
+def _row_state(cls, truth: dict[str, np.ndarray], order: np.ndarray):
+    """A ``cls`` (PlantState or LateralState) of the rows ``order`` of the recorded truth (NaN where unrecorded)."""
     values = {}
     for f in fields(cls):
-        column = table.get(true_column(f.name))
-        if f.name in ("shifting", "brake"):
-            full = np.zeros(n_slots, dtype=bool)
-        elif f.name == "gear":
-            full = np.zeros(n_slots, dtype=np.int8)
-        else:
-            full = np.full(n_slots, np.nan)
+        column = truth.get(true_column(f.name))
         if column is not None:
-            full[slots] = column
-        values[f.name] = full
+            values[f.name] = column[order]
+        elif f.name in ("shifting", "brake"):
+            values[f.name] = np.zeros(len(order), dtype=bool)
+        elif f.name == "gear":
+            values[f.name] = np.zeros(len(order), dtype=np.int8)
+        else:
+            values[f.name] = np.full(len(order), np.nan)
     return cls(**values)
 
 
-class FrameSynthesizer:
-    """Sensors and faults over a run's slot axis, fed the recorded truth of its step rows.
-
-    Parameters
-    ----------
-    capacity : int
-        Slots of the run.
-    fleet : dict of str to FleetEntry
-        Every trip by its vehicle id (the scenario's route file).
-    setup : SensorSetup
-        The sensor configuration, faults and seed to synthesize with.
+@dataclass(frozen=True)
+class RecordedTruth:
+    """A run's recorded truth, read once for any number of re-syntheses.
 
     Attributes
     ----------
-    sensors : SensorSuite
-    faults : FaultInjector
+    tables : list of pyarrow.Table
+        Per recorded chunk, its key and truth columns (:data:`KEY_COLUMNS`, :data:`TRUTH_COLUMNS`), rows
+        in time order (:func:`analysis.rundir.time_order`).
+    order : ndarray of int (R,)
+        The rows of all chunks (concatenated) trip by trip, each trip's in time order.
+    code, sample : ndarray (R,)
+        Of the rows in ``order``: the trip code (row of the run's truck table) and its sample index in
+        the trip (0, 1, …).
+    t_s : ndarray (R,)
+        Their times, s.
+    plant : PlantState
+    lateral : LateralState
+    slope_rad, altitude_m : ndarray (R,)
+        Their truth.
+    entries : list of FleetEntry
+        Per trip code, its truck, class and trip number (the scenario's route file).
+    step_s : float
     """
 
-    def __init__(self, capacity: int, fleet: dict[str, FleetEntry], setup: SensorSetup):
-        self.fleet = fleet
-        self.capacity = capacity
-        self.sensors = SensorSuite(capacity, setup.sensors, setup.seed)
-        self.faults = FaultInjector(list(setup.faults), capacity, setup.seed)
-        self._owner = np.full(capacity, "", dtype=object)
+    tables: list[pa.Table]
+    order: np.ndarray
+    code: np.ndarray
+    sample: np.ndarray
+    t_s: np.ndarray
+    plant: PlantState
+    lateral: LateralState
+    slope_rad: np.ndarray
+    altitude_m: np.ndarray
+    entries: list[FleetEntry]
+    step_s: float
 
-    def _admit(self, slots: np.ndarray, vehicle_ids: list[str]) -> None:
-        """Fresh sensor and fault constants for trips that just took ``slots``."""
-        entries = [self.fleet[v] for v in vehicle_ids]
-        ids = [e.truck_id for e in entries]
-        self.sensors.assign(slots, ids, [e.truck for e in entries], [e.trip for e in entries])
-        self.faults.assign(slots, ids)
-        self._owner[slots] = vehicle_ids
 
-    def step(self, t_s: float, dt_s: float, slots: np.ndarray, vehicle_ids: np.ndarray,
-             truth: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """One step: the frame signals (SIGNALS and FLAGS) of the rows in ``slots``, in their order."""
-        new = self._owner[slots] != vehicle_ids
-        if new.any():
-            self._admit(slots[new], list(vehicle_ids[new]))
-        active = np.zeros(self.capacity, dtype=bool)
-        active[slots] = True
-        plant = _state(PlantState, truth, self.capacity, slots)
-        lateral = _state(LateralState, truth, self.capacity, slots)
-        slope = np.full(self.capacity, np.nan)
-        slope[slots] = truth[true_column("slope_rad")]
-        altitude = np.full(self.capacity, np.nan)
-        altitude[slots] = truth["z_m"]
-        frame = self.sensors.read(t_s, dt_s, active, plant, lateral, slope, altitude)
-        self.faults.apply(t_s, frame)
-        return {name: getattr(frame, name)[slots] for name in SIGNALS + FLAGS}
+def read_truth(run_dir: str | Path) -> RecordedTruth:
+    """The recorded truth of a run (:class:`RecordedTruth`).
+
+    Raises
+    ------
+    LogError
+        The run cannot be re-synthesized (:func:`check_resynthesizable`) or has no route file.
+    """
+    run_dir = Path(run_dir)
+    check_resynthesizable(run_dir)
+    meta = read_experiment(run_dir)
+    routes = sorted((run_dir / SCENARIO_DIR).glob("*.rou.xml"))
+    if not routes:
+        raise LogError(f"{run_dir / SCENARIO_DIR}: no route file (*.rou.xml): the trucks' classes are unknown")
+    trucks = read_trucks(run_dir)
+    fleet = read_fleet(routes[0])
+    vehicle_ids = trucks["vehicle_id"].astype(str).tolist()
+    code_of = {v: k for k, v in enumerate(vehicle_ids)}
+    recorded = set(step_columns(run_dir))
+    columns = [c for c in (*KEY_COLUMNS, *TRUTH_COLUMNS) if c in recorded]
+    tables = []
+    for path in chunk_paths(run_dir):
+        table = pq.read_table(path, columns=columns)
+        tables.append(table.take(pa.array(time_order(table["t_s"].to_numpy(), table["slot"].to_numpy()))))
+    codes = np.concatenate([trip_codes(table, code_of) for table in tables])
+    order = np.argsort(codes, kind="stable")
+    code = codes[order]
+    first = np.flatnonzero(np.r_[True, code[1:] != code[:-1]])
+    sample = (np.arange(len(code)) - np.repeat(first, np.diff(np.r_[first, len(code)]))).astype(np.uint64)
+    truth = {c: np.concatenate([table[c].to_numpy() for table in tables]) for c in TRUTH_COLUMNS}
+    t_s = np.concatenate([table["t_s"].to_numpy() for table in tables])
+    return RecordedTruth(tables, order, code, sample, t_s[order], _row_state(PlantState, truth, order),
+                         _row_state(LateralState, truth, order), truth[true_column("slope_rad")][order],
+                         truth["z_m"][order], [fleet[v] for v in vehicle_ids], meta["run"]["step_s"])
+
+
+def synthesize(truth: RecordedTruth, setup: SensorSetup) -> dict[str, np.ndarray]:
+    """The frame signals (SIGNALS and FLAGS) of every row of ``truth.tables``, concatenated, with ``setup``.
+
+    Each trip takes a slot of its own; its sensor and fault constants are drawn for it as the
+    runner's admission draws them, and the sensors and faults read the whole trip at once
+    (:meth:`SensorSuite.read_rows`, :meth:`FaultInjector.apply_rows`).
+    """
+    n_trips = len(truth.entries)
+    trips = np.arange(n_trips)
+    ids = [e.truck_id for e in truth.entries]
+    sensors = SensorSuite(n_trips, setup.sensors, setup.seed)
+    sensors.assign(trips, ids, [e.truck for e in truth.entries], [e.trip for e in truth.entries])
+    faults = FaultInjector(list(setup.faults), n_trips, setup.seed)
+    faults.assign(trips, ids)
+    signals = sensors.read_rows(truth.step_s, truth.code, truth.sample, truth.plant, truth.lateral,
+                                truth.slope_rad, truth.altitude_m)
+    faults.apply_rows(truth.step_s, truth.t_s, truth.code, truth.sample, signals)
+    out = {}
+    for name in SIGNALS + FLAGS:
+        values = signals.get(name)
+        column = np.empty(len(truth.order), dtype=bool if name in FLAGS else np.float64)
+        if values is None:
+            column[:] = np.nan
+        else:
+            column[truth.order] = values
+        out[name] = column
+    return out
 
 
 @dataclass(frozen=True)
@@ -164,41 +217,21 @@ class SynthesizedChunk:
     signals: dict[str, np.ndarray]
 
 
-def synthesize_chunks(run_dir: str | Path, setup: SensorSetup | None = None) -> Iterator[SynthesizedChunk]:
+def synthesize_chunks(run_dir: str | Path | RecordedTruth,
+                      setup: SensorSetup | None = None) -> Iterator[SynthesizedChunk]:
     """The run's chunks, in order, with their frames re-synthesized with ``setup`` (default the run's own).
+
+    ``run_dir`` may be the run's truth already read (:func:`read_truth`), which then needs ``setup``.
 
     Raises
     ------
     LogError
         The run cannot be re-synthesized (:func:`check_resynthesizable`).
     """
-    run_dir = Path(run_dir)
-    check_resynthesizable(run_dir)
-    meta = read_experiment(run_dir)
-    setup = setup or recorded_setup(run_dir)
-    routes = sorted((run_dir / SCENARIO_DIR).glob("*.rou.xml"))
-    if not routes:
-        raise LogError(f"{run_dir / SCENARIO_DIR}: no route file (*.rou.xml): the trucks' classes are unknown")
-    trucks = read_trucks(run_dir)
-    capacity = meta["run"]["capacity"] or trucks["truck_id"].nunique()
-    synthesizer = FrameSynthesizer(capacity, read_fleet(routes[0]), setup)
-    vehicle_of = np.asarray(trucks["vehicle_id"].astype(str), dtype=object)
-    code_of = {v: k for k, v in enumerate(vehicle_of)}
-    step_s = meta["run"]["step_s"]
-    recorded = set(step_columns(run_dir))
-    columns = [c for c in (*KEY_COLUMNS, *TRUTH_COLUMNS) if c in recorded]
-    for path in chunk_paths(run_dir):
-        table = pq.read_table(path, columns=columns)
-        table = table.take(pa.array(time_order(table["t_s"].to_numpy(), table["slot"].to_numpy())))
-        t_s, slots = table["t_s"].to_numpy(), table["slot"].to_numpy().astype(np.int64)
-        vehicle_ids = vehicle_of[trip_codes(table, code_of)]
-        truth = {c: table[c].to_numpy() for c in TRUTH_COLUMNS}
-        out = {name: np.empty(len(t_s), dtype=bool if name in FLAGS else np.float64) for name in SIGNALS + FLAGS}
-        starts = np.flatnonzero(np.r_[True, t_s[1:] != t_s[:-1]])
-        for start, end in zip(starts, np.r_[starts[1:], len(t_s)]):
-            rows = slice(start, end)
-            step = synthesizer.step(float(t_s[start]), step_s, slots[rows], vehicle_ids[rows],
-                                    {c: v[rows] for c, v in truth.items()})
-            for name, values in step.items():
-                out[name][rows] = values
-        yield SynthesizedChunk(table, out)
+    truth = run_dir if isinstance(run_dir, RecordedTruth) else read_truth(run_dir)
+    signals = synthesize(truth, setup or recorded_setup(Path(run_dir)))
+    start = 0
+    for table in truth.tables:
+        end = start + len(table)
+        yield SynthesizedChunk(table, {name: values[start:end] for name, values in signals.items()})
+        start = end

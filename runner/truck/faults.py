@@ -33,7 +33,7 @@ import numpy as np
 
 from estimators.frame import SIGNALS, Frame
 
-from runner.truck.noise import normals, truck_keys, uniforms
+from runner.truck.noise import normals, sample_groups, truck_keys, uniforms
 
 KINDS = ("outlier", "burst", "dropout", "stuck")
 _TIME_TOL = 1e-6
@@ -142,6 +142,12 @@ class FaultSpec:
             raise ValueError(f"{source}: {err}") from None
 
 
+def _scheduled(since: np.ndarray, starts: np.ndarray, length: float) -> np.ndarray:
+    """Whether an event listed at ``starts`` covers each time ``since`` departure: t0 ≤ t < t0 + length."""
+    offset = since[:, None] - starts[None, :]
+    return ((offset >= -_TIME_TOL) & (offset < length - _TIME_TOL)).any(axis=1)
+
+
 def _is_number(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
@@ -246,8 +252,7 @@ class FaultInjector:
                 on = remaining > _TIME_TOL
                 np.copyto(self.remaining_s_[i], np.maximum(remaining - dt, 0.0), where=active)
             else:
-                offset = since[:, None] - self._starts[i][None, :]
-                on = ((offset >= -_TIME_TOL) & (offset < length - _TIME_TOL)).any(axis=1)
+                on = _scheduled(since, self._starts[i], length)
             on &= active & self.selected_[i]
             flags[spec.label] = on
             values = getattr(frame, spec.signal)
@@ -266,3 +271,51 @@ class FaultInjector:
                 values[on] = np.nan
         self.sample_ += active.astype(np.uint64)
         return flags
+
+    def apply_rows(self, dt: float, t_s: np.ndarray, slot: np.ndarray, sample: np.ndarray,
+                   signals: dict[str, np.ndarray]) -> None:
+        """Inject the faults into the signals of whole trips in place, as :meth:`apply` does step by step.
+
+        Rows as :meth:`runner.truck.sensors.SensorSuite.read_rows` takes them: row i is sample
+        ``sample[i]`` of the trip assigned to slot ``slot[i]``, each trip's rows contiguous and in sample
+        order from 0, ``t_s`` their times.  A ``stuck`` fault holds the value of the trip's last sample
+        before the event (NaN if none); rate events step their remaining time sample by sample.
+        """
+        n = sample.astype(np.int64)
+        rows = np.arange(len(n))
+        first = rows - n
+        since = t_s - t_s[first]
+        key = self.key_[slot]
+        for i, spec in enumerate(self.specs):
+            length = max(spec.duration_s, dt)
+            if spec.rate_per_h > 0:
+                on = self._rate_events_rows(i, spec.rate_per_h * dt / 3600.0, length, dt, key, slot, sample)
+            else:
+                on = _scheduled(since, self._starts[i], length)
+            on &= self.selected_[i][slot]
+            values = signals[spec.signal]
+            if spec.kind == "stuck":
+                last = np.maximum.accumulate(np.where(on, -1, rows))
+                held = np.where(last >= first, values[np.maximum(last, 0)], np.nan)
+                values[:] = np.where(on, held, values)
+            elif spec.kind == "outlier":
+                np.add(values, spec.magnitude, out=values, where=on)
+            elif spec.kind == "burst":
+                noise = normals(key, sample, np.array([2000 + i], dtype=np.uint64))[:, 0]
+                np.add(values, spec.sigma * noise, out=values, where=on)
+            else:  # dropout
+                values[on] = np.nan
+
+    def _rate_events_rows(self, i: int, chance: float, length: float, dt: float, key: np.ndarray,
+                          slot: np.ndarray, sample: np.ndarray) -> np.ndarray:
+        """Per row: a rate event of spec ``i`` runs (start with probability ``chance`` per sample outside one)."""
+        start = uniforms(key, sample, np.array([1000 + i], dtype=np.uint64))[:, 0]
+        remaining_s = np.zeros(self.n_slots)
+        on = np.zeros(len(slot), dtype=bool)
+        for _, rows in sample_groups(sample):
+            at = slot[rows]
+            begin = ~(remaining_s[at] > _TIME_TOL) & (start[rows] < chance)
+            remaining = np.where(begin, length, remaining_s[at])
+            on[rows] = remaining > _TIME_TOL
+            remaining_s[at] = np.maximum(remaining - dt, 0.0)
+        return on

@@ -54,11 +54,15 @@ class GnssReceiver:
         self.drift_m_[slots] = self.config.gnss_altitude_drift_std_m * initial_drift_normal
         self.jump_m_[slots] = 0.0
 
+    def fix_every(self, dt: float) -> int:
+        """Frames k = max(1, round(1 / (rate·Δt))) from one fix to the next."""
+        return max(1, round(1.0 / (self.config.gnss_rate_hz * dt)))
+
     def read(self, dt: float, active: np.ndarray, key: np.ndarray, sample: np.ndarray, speed_mps: np.ndarray,
              slope_rad: np.ndarray, altitude_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(speed over ground, altitude) of every slot at this frame, NaN where there is no fix."""
         c = self.config
-        every = max(1, round(1.0 / (c.gnss_rate_hz * dt)))
+        every = self.fix_every(dt)
         fix = active & (sample % np.uint64(every) == 0)
         if not fix.any():
             nan = np.full(active.shape, np.nan)

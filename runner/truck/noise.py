@@ -31,7 +31,7 @@ OOPSLA — the splitmix64 finaliser.
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
@@ -110,3 +110,18 @@ def normals(key: np.ndarray, counter: np.ndarray, channels: np.ndarray) -> np.nd
     u1 = ((bits >> _S32).astype(np.float64) + 1.0) * _TWO_POW_M32
     u2 = (bits & _LOW32).astype(np.float64) * _TWO_POW_M32
     return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+
+
+def sample_groups(sample: np.ndarray, every: int = 1) -> Iterator[tuple[int, np.ndarray]]:
+    """(n, the rows whose sample index is n, ascending) for n = 0, every, 2·every, … up to the largest index.
+
+    Steps a per-trip recursion over rows of whole trips (one sample index per row) sample by sample,
+    every trip at once.
+    """
+    if not len(sample):
+        return
+    order = np.argsort(sample, kind="stable")
+    ordered = sample[order]
+    values = np.arange(0, int(ordered[-1]) + 1, every, dtype=ordered.dtype)
+    for n, lo, hi in zip(values, np.searchsorted(ordered, values, "left"), np.searchsorted(ordered, values, "right")):
+        yield int(n), order[lo:hi]

@@ -50,7 +50,7 @@ from estimators.vehicle_dynamics import GRAVITY, specific_force
 from runner.sim.slots import only_active
 from runner.truck.gnss import GnssReceiver
 from runner.truck.lateral import LateralState
-from runner.truck.noise import normals, trip_rng, truck_keys
+from runner.truck.noise import normals, sample_groups, trip_rng, truck_keys
 from runner.truck.plant import PlantState
 from runner.truck.sensor_config import SensorConfig
 from sumo_net.trucks import TruckClass
@@ -59,6 +59,7 @@ _CHANNELS = np.arange(6, dtype=np.uint64)
 _TORQUE, _ENGINE_SPEED, _WHEEL_SPEED, _ACCEL, _YAW, _STEER = range(6)
 #: Noise channel of the lateral accelerometer (the GNSS model uses 7-11).
 _LAT_CHANNEL = np.array([6], dtype=np.uint64)
+_GNSS_SIGNALS = ("gnss_speed_mps", "gnss_altitude_m")
 
 
 def _quantize(x: np.ndarray, resolution: np.ndarray | float) -> np.ndarray:
@@ -153,10 +154,15 @@ class SensorSuite:
             self._pitch_per_accel[slot] = truck.pitch_stiffness_rad_per_mps2 if c.chassis_pitch else 0.0
         self.gnss_.start_trip(slots, initial_drift)
 
-    def _delayed_torque(self, dt: float, active: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        """True torque τ = ``torque_latency_s`` ago, linearly interpolated in the step history."""
+    def _latency_steps(self, dt: float) -> tuple[int, float]:
+        """(whole steps k, fraction f) of the torque latency τ/Δt = k + f."""
         lag = self.config.torque_latency_s / dt
         whole = math.floor(lag + 1e-9)
+        return whole, max(lag - whole, 0.0)
+
+    def _delayed_torque(self, dt: float, active: np.ndarray, torque: np.ndarray) -> np.ndarray:
+        """True torque τ = ``torque_latency_s`` ago, linearly interpolated in the step history."""
+        whole, frac = self._latency_steps(dt)
         depth = whole + 2
         if self._torque_history.shape[1] < depth:
             grown = np.repeat(self._torque_history[:, -1:], depth, axis=1)
@@ -166,7 +172,6 @@ class SensorSuite:
         fresh = active & (self.sample_ == 0)
         shifted = np.where(fresh[:, None], torque[:, None], np.concatenate((torque[:, None], history[:, :-1]), axis=1))
         np.copyto(history, shifted, where=active[:, None])
-        frac = max(lag - whole, 0.0)
         return (1.0 - frac) * history[:, whole] + frac * history[:, whole + 1]
 
     def read(self, t: float, dt: float, active: np.ndarray, plant: PlantState, lateral: LateralState | None,
@@ -193,58 +198,118 @@ class SensorSuite:
             Readings; NaN (and False flags) in inactive slots and for sensors the truck lacks.
         """
         c = self.config
-        noise = normals(self.key_, self.sample_, _CHANNELS)
         torque_true = self._delayed_torque(dt, active, plant.engine_torque_Nm)
-        torque = _quantize((1.0 + self.torque_gain_bias_) * torque_true
-                           + c.torque_noise_rel * np.abs(torque_true) * noise[:, _TORQUE], self._torque_resolution)
+        signals = self._readings(slice(None), self.key_, self.sample_, torque_true, plant, lateral, slope_rad)
+        signals.update(self._lateral_accel(slice(None), self.key_, self.sample_, lateral))
+        gnss = {}
+        if c.gnss:
+            if altitude_m is None:
+                raise ValueError("SensorSuite.read: a GNSS receiver needs the true altitude (altitude_m)")
+            gnss = dict(zip(_GNSS_SIGNALS, self.gnss_.read(dt, active, self.key_, self.sample_, plant.speed_mps,
+                                                           slope_rad, altitude_m)))
+        self.sample_ += active.astype(np.uint64)
+        owned = self._owned(active)
+        return Frame(t_s=float(t), dt_s=float(dt), active=active.copy(), brake=plant.brake & active,
+                     shifting=plant.shifting & active, **gnss,
+                     **{name: only_active(owned.get(name, active), values) for name, values in signals.items()})
+
+    def _owned(self, active: np.ndarray | bool) -> dict[str, np.ndarray | bool]:
+        """Where the optional IMU channels read: ``active`` and the truck has that sensor."""
+        c = self.config
+        return {"accel_long_mps2": active & c.accelerometer, "yaw_rate_radps": active & c.yaw_rate_sensor,
+                "steering_angle_rad": active & c.steering_sensor}
+
+    def read_rows(self, dt: float, slot: np.ndarray, sample: np.ndarray, plant: PlantState,
+                  lateral: LateralState | None, slope_rad: np.ndarray,
+                  altitude_m: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The readings of whole trips at once, equal to those :meth:`read` gives step by step.
+
+        Row i is sample ``sample[i]`` of the trip assigned to slot ``slot[i]`` (one trip per slot); the rows
+        hold every sample of their trips, each trip's rows contiguous and in sample order from 0.  The
+        truth (``plant``, ``lateral``, ``slope_rad``, ``altitude_m``) is per row.  The delayed torque of
+        sample n with τ/Δt = k + f is (1 − f)·T[max(n − k, 0)] + f·T[max(n − k − 1, 0)], as the step history
+        holds it; the GNSS error states are stepped fix by fix (:func:`runner.truck.noise.sample_groups`).
+
+        Returns
+        -------
+        dict of str to ndarray (R,)
+            Every signal of :data:`estimators.frame.SIGNALS` the truck has and the flags ``brake`` and
+            ``shifting``; NaN for a sensor the truck lacks.
+        """
+        whole, frac = self._latency_steps(dt)
+        n = sample.astype(np.int64)
+        rows = np.arange(len(n))
+        torque = plant.engine_torque_Nm
+        torque_true = ((1.0 - frac) * torque[rows - np.minimum(n, whole)]
+                       + frac * torque[rows - np.minimum(n, whole + 1)])
+        key = self.key_[slot]
+        signals = self._readings(slot, key, sample, torque_true, plant, lateral, slope_rad)
+        signals.update(self._lateral_accel(slot, key, sample, lateral))
+        owned = self._owned(True)
+        out = {name: values if owned.get(name, True) else np.full(len(n), np.nan) for name, values in signals.items()}
+        if self.config.gnss:
+            if altitude_m is None:
+                raise ValueError("SensorSuite.read_rows: a GNSS receiver needs the true altitude (altitude_m)")
+            out.update(zip(_GNSS_SIGNALS, self._gnss_rows(dt, slot, sample, plant.speed_mps, slope_rad, altitude_m)))
+        return {**out, "brake": plant.brake, "shifting": plant.shifting}
+
+    def _gnss_rows(self, dt, slot, sample, speed_mps, slope_rad, altitude_m) -> tuple[np.ndarray, np.ndarray]:
+        """GNSS speed and altitude of :meth:`read_rows`' rows: the receiver read at each fix over the slots."""
+        speed, altitude = np.full(len(slot), np.nan), np.full(len(slot), np.nan)
+        active = np.zeros(self.n_slots, dtype=bool)
+        for n, rows in sample_groups(sample, self.gnss_.fix_every(dt)):
+            at = slot[rows]
+            active[:] = False
+            active[at] = True
+            truth = []
+            for values in (speed_mps, slope_rad, altitude_m):
+                full = np.full(self.n_slots, np.nan)
+                full[at] = values[rows]
+                truth.append(full)
+            fix_speed, fix_altitude = self.gnss_.read(dt, active, self.key_, np.full(self.n_slots, n, dtype=np.uint64),
+                                                      *truth)
+            speed[rows], altitude[rows] = fix_speed[at], fix_altitude[at]
+        return speed, altitude
+
+    def _readings(self, at, key: np.ndarray, sample: np.ndarray, torque_true: np.ndarray, plant: PlantState,
+                  lateral: LateralState | None, slope_rad: np.ndarray) -> dict[str, np.ndarray]:
+        """The CAN, wheel-speed, accelerometer, yaw-rate and steering readings (module docstring), elementwise.
+
+        ``at`` selects each element's constants (its slot; ``slice(None)``: element i is slot i), ``key`` and
+        ``sample`` are each element's noise key and sample index, ``torque_true`` its delayed true torque.
+        A reading of a sensor the truck lacks is computed all the same (the caller masks it).
+        """
+        c = self.config
+        noise = normals(key, sample, _CHANNELS)
+        torque = _quantize((1.0 + self.torque_gain_bias_[at]) * torque_true
+                           + c.torque_noise_rel * np.abs(torque_true) * noise[:, _TORQUE], self._torque_resolution[at])
         engine_speed = _quantize(plant.engine_speed_rpm + c.engine_speed_noise_rpm * noise[:, _ENGINE_SPEED],
                                  c.engine_speed_resolution_rpm)
         gear_ratio = np.where(plant.shifting, np.nan, plant.gear_ratio)
-        wheel_true = (1.0 + self.wheel_scale_error_) * plant.speed_mps
+        wheel_true = (1.0 + self.wheel_scale_error_[at]) * plant.speed_mps
         wheel = _quantize(wheel_true + c.wheel_speed_noise_mps * noise[:, _WHEEL_SPEED], c.wheel_speed_resolution_mps)
         wheel = np.where(wheel_true < c.wheel_speed_min_mps, np.nan, wheel)
-        zero = np.zeros(self.n_slots)
+        zero = np.zeros(len(sample))
         yaw_true = zero if lateral is None else lateral.yaw_rate_radps
         v_y = zero if lateral is None else lateral.lateral_velocity_mps
         steer_true = zero if lateral is None else lateral.steering_angle_rad
 
-        tilt = self.accel_misalignment_rad_ + self._pitch_per_accel * plant.accel_mps2
+        tilt = self.accel_misalignment_rad_[at] + self._pitch_per_accel[at] * plant.accel_mps2
         specific = specific_force(plant.accel_mps2, v_y, yaw_true, slope_rad)
         accel_sensor = (specific * np.cos(tilt) + GRAVITY * np.cos(slope_rad) * np.sin(tilt)
-                        + self.accel_bias_mps2_ + c.accel_noise_mps2 * noise[:, _ACCEL])
-        yaw = yaw_true + self.yaw_rate_bias_radps_ + math.radians(c.yaw_rate_noise_degps) * noise[:, _YAW]
-        steer = steer_true + self.steering_offset_rad_ + math.radians(c.steering_noise_deg) * noise[:, _STEER]
-        optional = self._optional_channels(dt, active, plant, lateral, slope_rad, altitude_m)
-        self.sample_ += active.astype(np.uint64)
+                        + self.accel_bias_mps2_[at] + c.accel_noise_mps2 * noise[:, _ACCEL])
+        yaw = yaw_true + self.yaw_rate_bias_radps_[at] + math.radians(c.yaw_rate_noise_degps) * noise[:, _YAW]
+        steer = steer_true + self.steering_offset_rad_[at] + math.radians(c.steering_noise_deg) * noise[:, _STEER]
+        return {"engine_torque_Nm": torque, "engine_speed_rpm": engine_speed, "gear_ratio": gear_ratio,
+                "wheel_speed_mps": wheel, "accel_long_mps2": accel_sensor, "yaw_rate_radps": yaw,
+                "steering_angle_rad": steer}
 
-        return Frame(
-            t_s=float(t),
-            dt_s=float(dt),
-            active=active.copy(),
-            engine_torque_Nm=only_active(active, torque),
-            engine_speed_rpm=only_active(active, engine_speed),
-            gear_ratio=only_active(active, gear_ratio),
-            wheel_speed_mps=only_active(active, wheel),
-            accel_long_mps2=only_active(active & c.accelerometer, accel_sensor),
-            yaw_rate_radps=only_active(active & c.yaw_rate_sensor, yaw),
-            steering_angle_rad=only_active(active & c.steering_sensor, steer),
-            brake=plant.brake & active,
-            shifting=plant.shifting & active,
-            **optional,
-        )
-
-    def _optional_channels(self, dt, active, plant, lateral, slope_rad, altitude_m) -> dict[str, np.ndarray]:
-        """The lateral accelerometer and GNSS signals the truck has (the others are left to the frame's NaN)."""
-        c, out = self.config, {}
-        if c.lateral_accelerometer:
-            noise = normals(self.key_, self.sample_, _LAT_CHANNEL)[:, 0]
-            lat_true = np.zeros(self.n_slots) if lateral is None else lateral.lateral_accel_mps2
-            out["lat_accel_mps2"] = only_active(
-                active, lat_true + self.lat_accel_bias_mps2_ + c.lat_accel_noise_mps2 * noise)
-        if c.gnss:
-            if altitude_m is None:
-                raise ValueError("SensorSuite.read: a GNSS receiver needs the true altitude (altitude_m)")
-            speed, altitude = self.gnss_.read(dt, active, self.key_, self.sample_, plant.speed_mps, slope_rad,
-                                              altitude_m)
-            out["gnss_speed_mps"], out["gnss_altitude_m"] = speed, altitude
-        return out
+    def _lateral_accel(self, at, key: np.ndarray, sample: np.ndarray,
+                       lateral: LateralState | None) -> dict[str, np.ndarray]:
+        """``lat_accel_mps2`` (elementwise as :meth:`_readings`) if the truck has the lateral accelerometer."""
+        c = self.config
+        if not c.lateral_accelerometer:
+            return {}
+        noise = normals(key, sample, _LAT_CHANNEL)[:, 0]
+        lat_true = np.zeros(len(sample)) if lateral is None else lateral.lateral_accel_mps2
+        return {"lat_accel_mps2": lat_true + self.lat_accel_bias_mps2_[at] + c.lat_accel_noise_mps2 * noise}
