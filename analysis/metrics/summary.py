@@ -75,41 +75,45 @@ def estimate_errors(steps: pd.DataFrame, variant: str, quantity: str) -> np.ndar
     return (estimate - steps[truth].to_numpy(dtype=float)) * scale
 
 
-def _step_shares(steps: pd.DataFrame, variant: str) -> pd.DataFrame:
-    """Per truck: the :data:`FLAG_METRICS` shares of ``variant`` over all its recorded steps (NaN if not recorded)."""
+def _step_shares(steps: pd.DataFrame, variant: str, names: tuple[str, ...]) -> pd.DataFrame:
+    """Per truck: the flag shares ``names`` of ``variant`` over all its recorded steps (NaN if not recorded)."""
     ids = steps["truck_id"].array  # categorical: fast grouping
     flags = {}
-    for name in FLAG_METRICS:
+    for name in names:
         column = estimate_column(variant, METRICS[name].flag)
         flags[name] = steps[column].to_numpy(dtype=float) if column in steps.columns else np.full(len(steps), np.nan)
     flags = pd.DataFrame(flags)
-    return pd.concat([METRICS[name].per_group(flags[[name]], [ids]) for name in FLAG_METRICS], axis=1)
+    return pd.concat([METRICS[name].per_group(flags[[name]], [ids]) for name in names], axis=1)
 
 
-def _per_truck(frame: pd.DataFrame, error: np.ndarray, scored: np.ndarray) -> pd.DataFrame:
-    """Per truck: the :data:`ERROR_METRICS` of its scored samples (a NaN estimate counts in no metric)."""
+def _per_truck(frame: pd.DataFrame, error: np.ndarray, scored: np.ndarray, names: tuple[str, ...]) -> pd.DataFrame:
+    """Per truck: the error metrics ``names`` of its scored samples (a NaN estimate counts in no metric)."""
     keep = scored & np.isfinite(error)
     err = pd.DataFrame({"truck_id": frame["truck_id"].array, "e": error})[keep]
-    return group_metrics(err[["e"]], [err["truck_id"]], ERROR_METRICS).droplevel(1, axis=1)
+    return group_metrics(err[["e"]], [err["truck_id"]], names).droplevel(1, axis=1)
 
 
-def _truck_rows(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict[str, str],
-                scoring: dict) -> list[pd.DataFrame]:
-    """The per-truck metrics of whole trucks' recorded ``steps``: one table per (variant, quantity)."""
+def _truck_rows(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict[str, str], scoring: dict,
+                metrics: tuple[str, ...] = metrics_of("summary")) -> list[pd.DataFrame]:
+    """The per-truck ``metrics`` (and the columns they derive from) of whole trucks' recorded ``steps``:
+    one table per (variant, quantity)."""
+    needed = {METRICS[name].source or name for name in metrics} | set(metrics)
+    error_metrics, time_metrics, flag_metrics = (tuple(n for n in group if n in needed)
+                                                 for group in (ERROR_METRICS, TIME_METRICS, FLAG_METRICS))
     t_s, ids = steps["t_s"].to_numpy(), steps["truck_id"].array
     start = steps.groupby("truck_id", observed=True)["t_s"].transform("min").to_numpy()
     scored = t_s - start >= scoring["warmup_s"]
     rows = []
     for variant, quantities in variants.items():
-        shares = _step_shares(steps, variant)
+        shares = _step_shares(steps, variant, flag_metrics) if flag_metrics else None
         for quantity in quantities:
             error = estimate_errors(steps, variant, quantity)
-            table = _per_truck(steps, error, scored)
+            table = _per_truck(steps, error, scored, error_metrics)
             if quantity == "mass":
                 rel = error / steps[true_column("mass_kg")].to_numpy()
-                for name in TIME_METRICS:  # the scored trucks only
+                for name in time_metrics:  # the scored trucks only
                     table[name] = METRICS[name].over_time(t_s, ids, rel, scored, scoring).reindex(table.index)
-            table = table.join(shares).assign(
+            table = (table if shares is None else table.join(shares)).assign(
                 estimator=variant, kind=kinds.get(variant, variant), quantity=quantity, unit=QUANTITIES[quantity][3])
             rows.append(table.reset_index())
     return rows
@@ -126,7 +130,7 @@ def _add_trip_info(table: pd.DataFrame, trucks: pd.DataFrame) -> None:
 
 
 def score_steps(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict[str, str], scoring: dict,
-                trucks: pd.DataFrame) -> pd.DataFrame:
+                trucks: pd.DataFrame, metrics: tuple[str, ...] | None = None) -> pd.DataFrame:
     """The summary's per-trip metrics of whole trips' steps held in memory, as :func:`summarize_run` scores them.
 
     Parameters
@@ -142,6 +146,8 @@ def score_steps(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict
         The run's ``[scoring]``.
     trucks : DataFrame
         The run's truck table indexed by ``vehicle_id``.
+    metrics : tuple of str, optional
+        The summary metrics to compute (default all); the others are NaN.
 
     Returns
     -------
@@ -149,7 +155,8 @@ def score_steps(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict
         One row per (trip, variant, quantity): ``truck_id``, ``trip``, ``truck_class``, ``route``, ``load_kg``,
         ``mass_true_kg``, ``estimator``, ``kind``, ``quantity``, ``unit`` and the summary's metrics.
     """
-    table = pd.concat(_truck_rows(steps, variants, kinds, scoring), ignore_index=True)
+    table = pd.concat(_truck_rows(steps, variants, kinds, scoring, metrics or metrics_of("summary")),
+                      ignore_index=True)
     table = table.reindex(columns=[*table.columns, *(c for c in metrics_of("summary") if c not in table.columns)])
     _add_trip_info(table, trucks)
     return table

@@ -47,8 +47,11 @@ from estimators.bank import VariantSpec
 from estimators.plugins import plugin_dirs, use_plugin_dirs
 from estimators.registry import estimator_class
 from runner.execute.floors import FloorInputs, fleet_floors
-from runner.execute.replay import recorded_variants, run_stepper, trip_codes
-from runner.execute.resynthesis import SensorSetup, recorded_setup, synthesize_chunks
+from runner.execute.replay import recorded_variants, run_stepper
+from runner.execute.resynthesis import (
+    RecordedTruth, SensorSetup, check_resynthesizable, read_truth, recorded_setup, synthesize_chunks,
+)
+from runner.truck.faults import KINDS, FaultSpec
 from runner.truck.sensor_config import ERROR_GROUPS, GROUP_CHANNEL, PRESETS, error_source_fields, with_errors
 
 #: The source name of the injected faults.
@@ -69,9 +72,11 @@ class BudgetCase:
 
 
 def known_sources(setup: SensorSetup) -> list[str]:
-    """Every source name a budget of this run accepts: groups, their members, ``faults`` if it has faults."""
+    """Every source name a budget of this run accepts: groups, their members, ``faults`` and its members
+    ``faults.<kind>`` (:data:`runner.truck.faults.KINDS`) of the kinds the run injects."""
     names = [name for g, members in ERROR_GROUPS.items() for name in (g, *(f"{g}.{m}" for m in members))]
-    return names + ([FAULTS] if setup.faults else [])
+    kinds = [f"{FAULTS}.{kind}" for kind in KINDS if any(spec.kind == kind for spec in setup.faults)]
+    return names + ([FAULTS, *kinds] if setup.faults else [])
 
 
 def default_sources(setup: SensorSetup) -> list[str]:
@@ -91,20 +96,28 @@ def check_sources(setup: SensorSetup, sources: Sequence[str]) -> list[str]:
     return list(dict.fromkeys(sources))
 
 
+def source_faults(setup: SensorSetup, source: str) -> tuple[FaultSpec, ...]:
+    """The run's fault specs a source covers: all for ``faults``, those of the kind for ``faults.<kind>``."""
+    group, _, kind = source.partition(".")
+    if group != FAULTS:
+        return ()
+    return tuple(spec for spec in setup.faults if not kind or spec.kind == kind)
+
+
 def budget_cases(setup: SensorSetup, sources: Sequence[str]) -> list[BudgetCase]:
     """The ``all`` and ``none`` cases, then per source its ``without`` and ``only`` case."""
     every = {f for g in ERROR_GROUPS for f in error_source_fields(g)}
 
-    def case(source: str, mode: str, on: set[str], faults: bool) -> BudgetCase:
-        sensors = with_errors(setup.sensors, on)
-        return BudgetCase(source, mode, dataclasses.replace(setup, sensors=sensors,
-                                                            faults=setup.faults if faults else ()))
+    def case(source: str, mode: str, on: set[str], faults: tuple[FaultSpec, ...]) -> BudgetCase:
+        return BudgetCase(source, mode, dataclasses.replace(setup, sensors=with_errors(setup.sensors, on),
+                                                            faults=faults))
 
-    cases = [BudgetCase(ALL, ALL, setup), case(NONE, NONE, set(), False)]
+    cases = [BudgetCase(ALL, ALL, setup), case(NONE, NONE, set(), ())]
     for source in sources:
-        fields_ = set() if source == FAULTS else set(error_source_fields(source))
-        cases.append(case(source, "without", every - fields_, source != FAULTS))
-        cases.append(case(source, "only", fields_, source == FAULTS))
+        faults = source_faults(setup, source)
+        fields_ = set() if source.partition(".")[0] == FAULTS else set(error_source_fields(source))
+        cases.append(case(source, "without", every - fields_, tuple(f for f in setup.faults if f not in faults)))
+        cases.append(case(source, "only", fields_, faults))
     return cases
 
 
@@ -133,7 +146,21 @@ def select_variants(meta: dict, names: Sequence[str] | None) -> tuple[list[Varia
     return [v for v in recorded if v.name in needed], requested
 
 
-def evaluate_case(run_dir: Path, case: BudgetCase, variants: list[VariantSpec], floors: bool) -> tuple:
+@dataclass(frozen=True)
+class RecordedRun:
+    """What every case of a budget reads of the run, read once per process: its record, trucks and truth."""
+
+    meta: dict
+    trucks: pd.DataFrame
+    truth: RecordedTruth
+
+    @classmethod
+    def read(cls, run_dir: Path) -> RecordedRun:
+        """The run's ``experiment.json``, truck table and recorded truth (:func:`read_truth`)."""
+        return cls(read_experiment(run_dir), read_trucks(run_dir), read_truth(run_dir))
+
+
+def evaluate_case(run: RecordedRun, case: BudgetCase, variants: list[VariantSpec], floors: bool) -> tuple:
     """Re-synthesize one case, step ``variants`` on it and score it.
 
     Returns
@@ -142,17 +169,15 @@ def evaluate_case(run_dir: Path, case: BudgetCase, variants: list[VariantSpec], 
         (case, per-trip scores of :func:`analysis.metrics.summary.score_steps`, floors or None): the floors
         (:func:`runner.execute.floors.fleet_floors`) of the case's frames when ``floors``.
     """
-    meta = read_experiment(run_dir)
-    trucks = read_trucks(run_dir)
-    stepper, code_of = run_stepper(meta, trucks, variants)
+    meta, trucks = run.meta, run.trucks
+    stepper, _ = run_stepper(meta, trucks, variants)
     vehicle_ids = trucks["vehicle_id"].astype(str).to_numpy()
     wanted = estimate_columns(list(stepper.columns))
     keep = [estimate_column(v, QUANTITIES[q][0]) for v, qs in wanted.items() for q in qs]
     updated = [c for v in wanted if (c := estimate_column(v, "updated")) in stepper.columns]
     parts, floor_parts = [], []
-    for chunk in synthesize_chunks(run_dir, case.setup):
-        table = chunk.table
-        codes = trip_codes(table, code_of)
+    for chunk in synthesize_chunks(run.truth, case.setup):
+        table, codes = chunk.table, chunk.codes
         estimates = stepper.step_rows(table["t_s"].to_numpy(), meta["run"]["step_s"], table["slot"].to_numpy(),
                                       codes, chunk.signals)
         part = {"t_s": table["t_s"].to_numpy(), "code": codes,
@@ -164,7 +189,8 @@ def evaluate_case(run_dir: Path, case: BudgetCase, variants: list[VariantSpec], 
     steps = pd.concat(parts, ignore_index=True)
     steps.insert(1, "truck_id", pd.Categorical.from_codes(steps.pop("code"), categories=vehicle_ids))
     kinds = {v.name: v.kind for v in variants}
-    scores = score_steps(steps, wanted, kinds, meta["scoring"], trucks.set_index("vehicle_id"))
+    scores = score_steps(steps, wanted, kinds, meta["scoring"], trucks.set_index("vehicle_id"),
+                         metrics=tuple(metric for metric, _ in SCORE.values()))
     floor = None
     if floors:
         config = case.setup.sensors
@@ -172,6 +198,21 @@ def evaluate_case(run_dir: Path, case: BudgetCase, variants: list[VariantSpec], 
         floor = fleet_floors(FloorInputs.concat(floor_parts), wanted, meta["run"]["step_s"], wheel_var,
                              meta["scoring"]["warmup_s"])
     return case, scores, floor
+
+
+#: The run a pool process evaluates its cases on (:func:`_start_worker`).
+_WORKER_RUN: list[RecordedRun] = []
+
+
+def _start_worker(run_dir: Path, plugins: tuple[str, ...]) -> None:
+    """Pool initializer: the user's plugin folders, then the run read once for every case of this process."""
+    use_plugin_dirs(plugins)
+    _WORKER_RUN[:] = [RecordedRun.read(run_dir)]
+
+
+def _evaluate_in_worker(case: BudgetCase, variants: list[VariantSpec], floors: bool) -> tuple:
+    """:func:`evaluate_case` on the process's run."""
+    return evaluate_case(_WORKER_RUN[0], case, variants, floors)
 
 
 def fleet_scores(per_trip: pd.DataFrame) -> pd.Series:
@@ -190,9 +231,9 @@ def _run_cases(run_dir: Path, cases: list[BudgetCase], variants: list[VariantSpe
     results = {}
     bar = tqdm(total=len(cases), unit="case", disable=not progress, dynamic_ncols=True)
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max(1, workers), mp_context=context, initializer=use_plugin_dirs,
-                             initargs=(tuple(plugin_dirs()),)) as pool:
-        futures = [pool.submit(evaluate_case, run_dir, case, variants, case.mode == ALL) for case in cases]
+    with ProcessPoolExecutor(max(1, min(workers, len(cases))), mp_context=context, initializer=_start_worker,
+                             initargs=(run_dir, tuple(plugin_dirs()))) as pool:
+        futures = [pool.submit(_evaluate_in_worker, case, variants, case.mode == ALL) for case in cases]
         for future in as_completed(futures):
             case, scores, floor = future.result()
             results[(case.source, case.mode)] = (fleet_scores(scores), floor)
@@ -282,6 +323,7 @@ def error_budget(run_dir: str | Path, estimators: Sequence[str] | None = None, s
     """
     run_dir = Path(run_dir)
     check_run(run_dir)
+    check_resynthesizable(run_dir)
     meta = read_experiment(run_dir)
     setup = recorded_setup(run_dir)
     sources = check_sources(setup, sources) if sources else default_sources(setup)

@@ -140,8 +140,10 @@ def trip_codes(table: pa.Table, code_of: dict[str, int]) -> np.ndarray:
     names = array.dictionary.to_pylist()
     trucks = array.indices.to_numpy()
     trips = table[TRIP_COLUMN].to_numpy() if TRIP_COLUMN in table.column_names else np.zeros(len(trucks), int)
-    pairs, inverse = np.unique(np.stack([trucks, trips]), axis=1, return_inverse=True)
-    lookup = np.array([code_of[trip_vehicle_id(names[t], int(k))] for t, k in pairs.T], dtype=np.int64)
+    span = int(trips.max(initial=0)) + 1
+    pairs, inverse = np.unique(trucks.astype(np.int64) * span + trips, return_inverse=True)  # one key per (truck, trip)
+    lookup = np.array([code_of[trip_vehicle_id(names[t], int(k))] for t, k in zip(pairs // span, pairs % span)],
+                      dtype=np.int64)
     return lookup[inverse.ravel()]
 
 

@@ -75,7 +75,7 @@ def recorded_setup(run_dir: Path) -> SensorSetup:
 def check_resynthesizable(run_dir: Path) -> None:
     """Raise :class:`LogError` unless the run was recorded at every step with the truth re-synthesis reads.
 
-    The message names the run's ``experiment.json`` key or the missing columns.
+    The message names the run's ``experiment.json`` key, the missing columns or the missing route file.
     """
     meta = read_experiment(run_dir)
     every = meta["run"]["record_every"]
@@ -87,6 +87,13 @@ def check_resynthesizable(run_dir: Path) -> None:
     if missing:
         raise LogError(f"{run_dir}: the step record lacks the truth re-synthesizing the sensors needs: "
                        f"{', '.join(missing)} (recorded by an older massgrade; run it again)")
+    if not _route_files(run_dir):
+        raise LogError(f"{run_dir / SCENARIO_DIR}: no route file (*.rou.xml): the trucks' classes are unknown")
+
+
+def _route_files(run_dir: Path) -> list[Path]:
+    """The scenario's route files (the trips' truck classes)."""
+    return sorted((run_dir / SCENARIO_DIR).glob("*.rou.xml"))
 
 
 def _row_state(cls, truth: dict[str, np.ndarray], order: np.ndarray):
@@ -114,11 +121,13 @@ class RecordedTruth:
     tables : list of pyarrow.Table
         Per recorded chunk, its key and truth columns (:data:`KEY_COLUMNS`, :data:`TRUTH_COLUMNS`), rows
         in time order (:func:`analysis.rundir.time_order`).
+    codes : ndarray of int (R,)
+        The trip code (row of the run's truck table) of every row of the chunks, concatenated.
     order : ndarray of int (R,)
-        The rows of all chunks (concatenated) trip by trip, each trip's in time order.
-    code, sample : ndarray (R,)
-        Of the rows in ``order``: the trip code (row of the run's truck table) and its sample index in
-        the trip (0, 1, …).
+        Those rows trip by trip, each trip's in time order; the attributes below are of the rows in
+        this order.
+    sample : ndarray of uint64 (R,)
+        The row's sample index in its trip (0, 1, …).
     t_s : ndarray (R,)
         Their times, s.
     plant : PlantState
@@ -131,8 +140,8 @@ class RecordedTruth:
     """
 
     tables: list[pa.Table]
+    codes: np.ndarray
     order: np.ndarray
-    code: np.ndarray
     sample: np.ndarray
     t_s: np.ndarray
     plant: PlantState
@@ -149,16 +158,13 @@ def read_truth(run_dir: str | Path) -> RecordedTruth:
     Raises
     ------
     LogError
-        The run cannot be re-synthesized (:func:`check_resynthesizable`) or has no route file.
+        The run cannot be re-synthesized (:func:`check_resynthesizable`).
     """
     run_dir = Path(run_dir)
     check_resynthesizable(run_dir)
     meta = read_experiment(run_dir)
-    routes = sorted((run_dir / SCENARIO_DIR).glob("*.rou.xml"))
-    if not routes:
-        raise LogError(f"{run_dir / SCENARIO_DIR}: no route file (*.rou.xml): the trucks' classes are unknown")
     trucks = read_trucks(run_dir)
-    fleet = read_fleet(routes[0])
+    fleet = read_fleet(_route_files(run_dir)[0])
     vehicle_ids = trucks["vehicle_id"].astype(str).tolist()
     code_of = {v: k for k, v in enumerate(vehicle_ids)}
     recorded = set(step_columns(run_dir))
@@ -174,7 +180,7 @@ def read_truth(run_dir: str | Path) -> RecordedTruth:
     sample = (np.arange(len(code)) - np.repeat(first, np.diff(np.r_[first, len(code)]))).astype(np.uint64)
     truth = {c: np.concatenate([table[c].to_numpy() for table in tables]) for c in TRUTH_COLUMNS}
     t_s = np.concatenate([table["t_s"].to_numpy() for table in tables])
-    return RecordedTruth(tables, order, code, sample, t_s[order], _row_state(PlantState, truth, order),
+    return RecordedTruth(tables, codes, order, sample, t_s[order], _row_state(PlantState, truth, order),
                          _row_state(LateralState, truth, order), truth[true_column("slope_rad")][order],
                          truth["z_m"][order], [fleet[v] for v in vehicle_ids], meta["run"]["step_s"])
 
@@ -193,9 +199,10 @@ def synthesize(truth: RecordedTruth, setup: SensorSetup) -> dict[str, np.ndarray
     sensors.assign(trips, ids, [e.truck for e in truth.entries], [e.trip for e in truth.entries])
     faults = FaultInjector(list(setup.faults), n_trips, setup.seed)
     faults.assign(trips, ids)
-    signals = sensors.read_rows(truth.step_s, truth.code, truth.sample, truth.plant, truth.lateral,
-                                truth.slope_rad, truth.altitude_m)
-    faults.apply_rows(truth.step_s, truth.t_s, truth.code, truth.sample, signals)
+    code = truth.codes[truth.order]
+    signals = sensors.read_rows(truth.step_s, code, truth.sample, truth.plant, truth.lateral, truth.slope_rad,
+                                truth.altitude_m)
+    faults.apply_rows(truth.step_s, truth.t_s, code, truth.sample, signals)
     out = {}
     for name in SIGNALS + FLAGS:
         values = signals.get(name)
@@ -210,10 +217,11 @@ def synthesize(truth: RecordedTruth, setup: SensorSetup) -> dict[str, np.ndarray
 
 @dataclass(frozen=True)
 class SynthesizedChunk:
-    """One recorded chunk's key and truth columns (:data:`KEY_COLUMNS`, :data:`TRUTH_COLUMNS`) and its
-    re-synthesized frame signals (one array per row)."""
+    """One recorded chunk's key and truth columns (:data:`KEY_COLUMNS`, :data:`TRUTH_COLUMNS`), its rows'
+    trip codes (rows of the run's truck table) and its re-synthesized frame signals (one array per row)."""
 
     table: pa.Table
+    codes: np.ndarray
     signals: dict[str, np.ndarray]
 
 
@@ -233,5 +241,6 @@ def synthesize_chunks(run_dir: str | Path | RecordedTruth,
     start = 0
     for table in truth.tables:
         end = start + len(table)
-        yield SynthesizedChunk(table, {name: values[start:end] for name, values in signals.items()})
+        yield SynthesizedChunk(table, truth.codes[start:end],
+                               {name: values[start:end] for name, values in signals.items()})
         start = end
