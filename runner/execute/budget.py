@@ -2,12 +2,15 @@
 
 A *source* is a group of the sensor configuration (``torque``, ``wheel``,
 ``accelerometer``, ...; :data:`runner.truck.sensor_config.ERROR_GROUPS`),
-one member of a group (``torque.gain``) or ``faults`` (every injected
-fault).  For every source the run's frames are re-synthesized without SUMO
-(:mod:`runner.execute.resynthesis`) twice — with that source off and every
-other error as recorded (*without*), and with only that source on (*only*) —
-and the estimator variants are run on them (:class:`runner.logs.frames.FrameStepper`),
-each case in a process of a pool.  Per case and variant the score is the fleet
+one member of a group (``torque.gain``), ``faults`` (every injected
+fault) or one of its members ``faults.<kind>`` (the injected faults of one
+kind of :data:`runner.truck.faults.KINDS`).  For every source the run's
+frames are re-synthesized without SUMO (:mod:`runner.execute.resynthesis`)
+twice — with that source off and every other error as recorded (*without*),
+and with only that source on (*only*) — and the estimator variants are run
+on them (:class:`runner.logs.frames.FrameStepper`), each case in a process
+of a pool; each process reads the run once (:class:`RecordedRun`) for all
+its cases.  Per case and variant the score is the fleet
 mean over trips of the per-trip RMSE after the warm-up, scored as the run's
 summary scores it (:func:`analysis.metrics.summary.score_steps`): mass in
 % of the true mass (``rmse_pct``), slope in degrees.
@@ -96,27 +99,37 @@ def check_sources(setup: SensorSetup, sources: Sequence[str]) -> list[str]:
     return list(dict.fromkeys(sources))
 
 
-def source_faults(setup: SensorSetup, source: str) -> tuple[FaultSpec, ...]:
+def source_faults(setup: SensorSetup, source: str) -> set[FaultSpec]:
     """The run's fault specs a source covers: all for ``faults``, those of the kind for ``faults.<kind>``."""
     group, _, kind = source.partition(".")
     if group != FAULTS:
-        return ()
-    return tuple(spec for spec in setup.faults if not kind or spec.kind == kind)
+        return set()
+    return {spec for spec in setup.faults if not kind or spec.kind == kind}
+
+
+def faults_on(setup: SensorSetup, on: set[FaultSpec]) -> tuple[FaultSpec, ...]:
+    """The run's fault specs with those not in ``on`` switched off (no truck selected) in their place.
+
+    A spec keeps its position because the injector seeds each spec's truck selection, rate events and
+    burst noise by it.
+    """
+    return tuple(spec if spec in on else dataclasses.replace(spec, share=0.0, truck_ids=())
+                 for spec in setup.faults)
 
 
 def budget_cases(setup: SensorSetup, sources: Sequence[str]) -> list[BudgetCase]:
     """The ``all`` and ``none`` cases, then per source its ``without`` and ``only`` case."""
     every = {f for g in ERROR_GROUPS for f in error_source_fields(g)}
 
-    def case(source: str, mode: str, on: set[str], faults: tuple[FaultSpec, ...]) -> BudgetCase:
+    def case(source: str, mode: str, on: set[str], faults: set[FaultSpec]) -> BudgetCase:
         return BudgetCase(source, mode, dataclasses.replace(setup, sensors=with_errors(setup.sensors, on),
-                                                            faults=faults))
+                                                            faults=faults_on(setup, faults)))
 
-    cases = [BudgetCase(ALL, ALL, setup), case(NONE, NONE, set(), ())]
+    cases = [BudgetCase(ALL, ALL, setup), case(NONE, NONE, set(), set())]
     for source in sources:
         faults = source_faults(setup, source)
         fields_ = set() if source.partition(".")[0] == FAULTS else set(error_source_fields(source))
-        cases.append(case(source, "without", every - fields_, tuple(f for f in setup.faults if f not in faults)))
+        cases.append(case(source, "without", every - fields_, set(setup.faults) - faults))
         cases.append(case(source, "only", fields_, faults))
     return cases
 

@@ -13,11 +13,13 @@ import pyarrow.parquet as pq
 import pytest
 
 from analysis.report.budget import BUDGET_CSV, BUDGET_MD, figure_name
-from analysis.rundir import chunk_paths, load_summary, read_experiment, read_trucks, sensor_column, time_order
+from analysis.rundir import (
+    chunk_paths, fault_column, load_summary, read_experiment, read_trucks, sensor_column, time_order,
+)
 from estimators.features import FrameFeatures
 from estimators.frame import Frame, VehicleParams
 from runner.cli.main import EXIT_BAD_INPUT, main
-from runner.execute.budget import error_budget, fleet_scores, select_variants
+from runner.execute.budget import budget_cases, error_budget, fleet_scores, known_sources, select_variants
 from runner.execute.replay import run_stepper, trip_codes
 from runner.execute.resynthesis import recorded_setup, synthesize_chunks
 from runner.logs.frames import LogError
@@ -114,6 +116,31 @@ def test_resynthesized_frames_equal_the_recording(runs):
             if column in recorded.column_names:
                 assert np.array_equal(recorded[column].to_numpy(), values, equal_nan=True), (path.name, name)
                 compared += 1
+    assert compared > 10
+
+
+def test_a_fault_kind_alone_injects_the_runs_own_events_of_that_kind(runs):
+    run_dir = runs["standard"]
+    setup = recorded_setup(run_dir)
+    kinds = sorted({spec.kind for spec in setup.faults})
+    assert kinds == ["burst", "outlier"]
+    known = known_sources(setup)
+    assert {f"faults.{kind}" for kind in kinds} <= set(known) and "faults.stuck" not in known
+    cases = {(c.source, c.mode): c.setup for c in budget_cases(setup, [f"faults.{kind}" for kind in kinds])}
+    none = list(synthesize_chunks(run_dir, cases[("none", "none")]))
+    recorded = [pq.read_table(path) for path in chunk_paths(run_dir)]
+    recorded = [t.take(pa.array(time_order(t["t_s"].to_numpy(), t["slot"].to_numpy()))) for t in recorded]
+    compared = 0
+    for kind in kinds:
+        only = synthesize_chunks(run_dir, cases[(f"faults.{kind}", "only")])
+        for table, base, chunk in zip(recorded, none, only, strict=True):
+            for signal in {spec.signal for spec in setup.faults}:
+                flags = [table[fault_column(s.label)].to_numpy() for s in setup.faults
+                         if s.kind == kind and s.signal == signal]
+                expected = np.logical_or.reduce(flags) if flags else np.zeros(len(table), dtype=bool)
+                changed = ~np.isclose(chunk.signals[signal], base.signals[signal], rtol=0, atol=0, equal_nan=True)
+                assert np.array_equal(changed, expected), (kind, signal)
+                compared += int(expected.sum())
     assert compared > 10
 
 
