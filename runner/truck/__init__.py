@@ -15,7 +15,7 @@
 
 from runner.truck.driver import DriverExcitation, DriverModel
 from runner.truck.energy import ENERGY_EMISSION_CLASS, traction_force_from_sumo_N, wheel_power_from_sumo_W
-from runner.truck.faults import FaultInjector, FaultSpec, paper_faults
+from runner.truck.faults import KINDS, FaultInjector, FaultSpec, paper_faults
 from runner.truck.lateral import LateralModel, LateralState, heading_from_sumo_angle
 from runner.truck.plant import PlantState, TruckPlant
 from runner.truck.sensor_config import (
@@ -26,8 +26,9 @@ from runner.truck.sensors import SensorSuite
 from runner.truck.vehicle import nominal_vehicle
 
 __all__ = [
-    "CHANNEL_SWITCHES", "ENERGY_EMISSION_CLASS", "ERROR_GROUPS", "GROUP_CHANNEL", "NOT_ERRORS", "POSITIVE_FIELDS",
-    "PRESETS", "DriverExcitation", "DriverModel", "FaultInjector", "FaultSpec", "LateralModel", "LateralState",
+    "CHANNEL_SWITCHES", "ENERGY_EMISSION_CLASS", "ERROR_GROUPS", "GROUP_CHANNEL", "KINDS", "NOT_ERRORS",
+    "POSITIVE_FIELDS", "PRESETS", "DriverExcitation", "DriverModel", "FaultInjector", "FaultSpec", "LateralModel",
+    "LateralState",
     "PlantState", "SensorConfig", "SensorSuite", "TruckPlant", "error_source_fields", "heading_from_sumo_angle",
     "nominal_vehicle", "paper_faults", "traction_force_from_sumo_N", "wheel_power_from_sumo_W", "with_errors",
 ]
