@@ -35,8 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     budget.add_argument("run_dir")
     budget.add_argument("--estimator", nargs="+", metavar="NAME", help="variants of the run (default: all)")
     budget.add_argument("--source", nargs="+", metavar="NAME",
-                        help="error sources: a group (torque, wheel, accelerometer, ...), a member (torque.gain) "
-                             "or faults (default: every group with an error in the run, then faults)")
+                        help="error sources: a group (torque, wheel, accelerometer, ...), a member (torque.gain), "
+                             "faults or one fault kind (faults.outlier, faults.burst, ...) "
+                             "(default: every group with an error in the run, then faults)")
     budget.add_argument("--out", help=f"output directory (default: RUN_DIR/{BUDGET_DIR})")
     budget.add_argument("--workers", type=int, default=min(4, os.cpu_count() or 1),
                         help="processes the cases run in (default: the cores, at most 4)")
