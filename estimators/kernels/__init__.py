@@ -153,13 +153,13 @@ def step_bank(bank, frame, features):
 
 
 __all__ = [
-    "FAMILY_OF", "KernelPlan", "RowInputs", "backend", "compiled", "kernel_array", "rows_supported", "step_alone",
+    "FAMILY_OF", "KernelPlan", "RowInputs", "backend", "compiled", "kernel_array", "step_alone",
     "step_bank", "step_rows", "using", "warm_up",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, __all__, {
     "estimators.kernels.families": ("FAMILY_OF",),
     "estimators.kernels.inputs": ("RowInputs", "kernel_array"),
-    "estimators.kernels.plan": ("KernelPlan", "rows_supported", "step_rows"),
+    "estimators.kernels.plan": ("KernelPlan", "step_rows"),
     "estimators.kernels.warm": ("warm_up",),
 })

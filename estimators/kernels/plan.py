@@ -16,7 +16,7 @@ an unpickled copy).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from weakref import WeakKeyDictionary
 
 import numpy as np
@@ -27,6 +27,10 @@ from estimators.features import FrameFeatures
 from estimators.frame import Frame
 from estimators.kernels.families import FAMILY_OF, Family, Field
 from estimators.kernels.inputs import RowInputs
+
+#: How a caller steps the variants without a kernel of one phase: [(variant name, estimator, its mass rows
+#: or None)] -> {variant name: {output: rows}}.
+NumpySteps = Callable[[Sequence[tuple[str, Estimator, np.ndarray | None]]], dict[str, dict[str, np.ndarray]]]
 
 _PLANS: WeakKeyDictionary = WeakKeyDictionary()
 _ALONE: WeakKeyDictionary = WeakKeyDictionary()
@@ -90,9 +94,13 @@ class Group:
         mass = np.full((len(self.estimators), inputs.n_rows), np.nan)
         for j, (name, est) in enumerate(zip(self.names, self.estimators)):
             if est.needs_mass:
-                source = sources[name]
-                mass[j] = inputs.mass_true_kg if source == TRUE_MASS else results[source]["mass_kg"]
+                mass[j] = mass_rows(sources[name], results, inputs)
         return mass
+
+
+def mass_rows(source: str, results: Mapping[str, dict], inputs: RowInputs) -> np.ndarray:
+    """The rows' mass from ``source``: the true mass (``"true"``) or that variant's ``mass_kg`` rows, kg."""
+    return inputs.mass_true_kg if source == TRUE_MASS else results[source]["mass_kg"]
 
 
 class KernelPlan:
@@ -119,28 +127,29 @@ class KernelPlan:
                 phases[family.needs_mass].setdefault(family, []).append((name, est))
         self.mass_groups, self.slope_groups = (
             [Group(family, *zip(*members)) for family, members in phase.items()] for phase in phases)
+        self.numpy_mass = [(n, e) for n, e in self.numpy_steps if e.quantity != "slope"]
+        self.numpy_slope = [(n, e) for n, e in self.numpy_steps if e.quantity == "slope"]
 
     @property
     def all_compiled(self) -> bool:
-        """Every variant has a kernel (the condition of :func:`step_rows`)."""
+        """Every variant has a kernel."""
         return not self.numpy_steps
 
-    def run(self, inputs: RowInputs, frame: Frame | None = None,
-            features: FrameFeatures | None = None) -> dict[str, dict[str, np.ndarray]]:
-        """Every variant's outputs on ``inputs``, in the bank's order; the numpy variants need ``frame``."""
+    def run(self, inputs: RowInputs, step_numpy: NumpySteps) -> dict[str, dict[str, np.ndarray]]:
+        """Every variant's outputs on ``inputs``, in the bank's order; ``step_numpy`` steps those without a kernel.
+
+        Phase by phase (mass, then slope), the kernel groups first, then the numpy variants, each with
+        the mass rows of its mass source (None where it needs no mass).
+        """
         results: dict[str, dict[str, np.ndarray]] = {}
-        numpy_mass = [(n, e) for n, e in self.numpy_steps if e.quantity != "slope"]
-        numpy_slope = [(n, e) for n, e in self.numpy_steps if e.quantity == "slope"]
-        for groups, numpy_steps in ((self.mass_groups, numpy_mass), (self.slope_groups, numpy_slope)):
+        for groups, numpy_steps in ((self.mass_groups, self.numpy_mass), (self.slope_groups, self.numpy_slope)):
             for group in groups:
                 mass = group.masses(self.mass_sources, results, inputs) if group.family.needs_mass else None
                 results.update(zip(group.names, group.run(inputs, mass)))
-            for name, est in numpy_steps:
-                source = self.mass_sources[name]
-                mass = None
-                if est.needs_mass:
-                    mass = inputs.mass_true_kg if source == TRUE_MASS else results.get(source, {}).get("mass_kg")
-                results[name] = est.step(frame, mass, features)
+            if numpy_steps:
+                results.update(step_numpy(
+                    [(name, est, mass_rows(self.mass_sources[name], results, inputs) if est.needs_mass else None)
+                     for name, est in numpy_steps]))
         return {name: results[name] for name in self.estimators}
 
 
@@ -153,17 +162,16 @@ def _plan(bank) -> KernelPlan:
 
 def step_bank(bank, frame: Frame, features: FrameFeatures) -> dict[str, dict[str, np.ndarray]]:
     """One live step of a bound bank through its plan (kernels, and numpy for the variants without one)."""
-    return _plan(bank).run(RowInputs.of_step(features), frame, features)
+    def step_numpy(steps):
+        return {name: est.step(frame, mass, features) for name, est, mass in steps}
+
+    return _plan(bank).run(RowInputs.of_step(features), step_numpy)
 
 
-def rows_supported(bank) -> bool:
-    """Every variant of the bound bank has a kernel, so :func:`step_rows` can step it."""
-    return _plan(bank).all_compiled
-
-
-def step_rows(bank, inputs: RowInputs) -> dict[str, dict[str, np.ndarray]]:
-    """Every variant of a bound bank over rows (a whole series: the time loop is in the kernels)."""
-    return _plan(bank).run(inputs)
+def step_rows(bank, inputs: RowInputs, step_numpy: NumpySteps) -> dict[str, dict[str, np.ndarray]]:
+    """Every variant of a bound bank over rows (a whole series: the time loop is in the kernels), those
+    without a kernel stepped by ``step_numpy`` over the same rows."""
+    return _plan(bank).run(inputs, step_numpy)
 
 
 def step_alone(est: Estimator, frame: Frame, mass_kg: np.ndarray | None,

@@ -15,29 +15,35 @@ carries from one call to the next, so a long log can be fed chunk by chunk.
 Fed a recorded run's rows with their recorded slots, each estimator sees the
 arrays it saw in the run and gives bit-identical estimates.
 
-When every variant has a compiled kernel (:mod:`estimators.kernels`), the
-rows are not turned into frames: the rows between two admissions (steps
-where a truck enters a slot) go to the kernels in one call each, the time
-loop inside the kernel, with the frame features computed by numpy over all
-those rows at once.  Each row still steps its slot exactly as the frame
-would, so the estimates are the same bits.
+On the compiled path (:mod:`estimators.kernels`) the rows between two
+admissions (steps where a truck enters a slot) go to the kernels in one
+call per family, the time loop inside the kernel, with the frame features
+computed by numpy over all those rows at once; the variants without a
+kernel (a user's plugin) are stepped frame by frame over the same rows, in
+the bank's order (mass variants, then slope variants, each phase after the
+kernels of its own), so a compiled slope filter can read a plugin's mass
+and a plugin a compiled one's.  A plugin that needs a mass sees its
+source's estimate in the slots of the frame's rows and NaN in the others
+(inactive slots, which no estimator updates).  Each row still steps its
+slot exactly as the frame would, so the estimates are the same bits.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping, Sequence
+from functools import partial
 
 import numpy as np
 
 from analysis.rundir import estimate_column
 from estimators.bank import EstimatorBank, VariantSpec
-from estimators.base import FLAG_OUTPUTS
-from estimators.features import FrameFeatures
+from estimators.base import FLAG_OUTPUTS, Estimator
+from estimators.features import FrameFeatures, remember_wheel_speed
 from estimators.frame import FLAGS, OPTIONAL_SIGNALS, SIGNALS, VEHICLE_FIELDS, Frame, VehicleParams
 from estimators.kernels import compiled
 from estimators.kernels.inputs import RowInputs, kernel_array
-from estimators.kernels.plan import rows_supported, step_rows
+from estimators.kernels.plan import step_rows
 
 
 class LogError(ValueError):
@@ -121,13 +127,12 @@ class FrameStepper:
         dict of str to ndarray (R,)
             One array per :attr:`columns` entry.
         """
-        n_slots = self.vehicle.n_slots
         dt = np.broadcast_to(np.asarray(dt_s, dtype=float), t_s.shape)
         starts = np.flatnonzero(np.r_[True, t_s[1:] != t_s[:-1]])
         ends = np.r_[starts[1:], len(t_s)]
         out = {name: np.empty(len(t_s), dtype=dtype) for name, dtype in self.columns.items()}
-        if compiled() and rows_supported(self.bank):
-            self._step_series(starts, dt, np.asarray(slot, dtype=np.int64), np.asarray(truck, dtype=np.int64),
+        if compiled():
+            self._step_series(starts, t_s, dt, np.asarray(slot, dtype=np.int64), np.asarray(truck, dtype=np.int64),
                               signals, out)
             return out
         for start, end in zip(starts, ends):
@@ -142,16 +147,22 @@ class FrameStepper:
                 self._owner[at[new]] = codes[new]
                 self.bank.reset(at[new][~next_trip])
                 self.bank.start_trip(at[new][next_trip])
-            frame = Frame.empty(n_slots, float(dt[start]))  # fresh arrays each step, as the runner's sensors give
-            frame.t_s = float(t_s[start])
-            frame.active[at] = True
-            for name in SIGNALS + FLAGS:
-                if name in signals or name not in OPTIONAL_SIGNALS:
-                    getattr(frame, name)[at] = signals[name][start:end]
-            for variant, outputs in self.bank.step(frame).items():
+            for variant, outputs in self.bank.step(self._frame(start, end, t_s, dt, at, signals)).items():
                 for output, values in outputs.items():
                     out[self._column_of[variant][output]][start:end] = values[at]
         return out
+
+    def _frame(self, start: int, end: int, t_s: np.ndarray, dt: np.ndarray, at: np.ndarray,
+               signals: Mapping[str, np.ndarray]) -> Frame:
+        """The frame of the step of rows ``start:end`` (slots ``at``): fresh arrays of the whole axis, as the
+        runner's sensors give, NaN and inactive wherever no row is; Δt of its first row."""
+        frame = Frame.empty(self.vehicle.n_slots, float(dt[start]))
+        frame.t_s = float(t_s[start])
+        frame.active[at] = True
+        for name in SIGNALS + FLAGS:
+            if name in signals or name not in OPTIONAL_SIGNALS:
+                getattr(frame, name)[at] = signals[name][start:end]
+        return frame
 
     def _admissions(self, slot: np.ndarray, truck: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rows whose trip differs from the slot's previous one (a trip entering it), and of those the ones
@@ -175,9 +186,10 @@ class FrameStepper:
         self.bank.reset(slot[admitted[~next_trip[admitted]]])
         self.bank.start_trip(slot[admitted[next_trip[admitted]]])
 
-    def _step_series(self, starts: np.ndarray, dt: np.ndarray, slot: np.ndarray, truck: np.ndarray,
-                     signals: Mapping[str, np.ndarray], out: dict[str, np.ndarray]) -> None:
-        """The compiled path of :meth:`step_rows`: one kernel call per family for the rows between admissions."""
+    def _step_series(self, starts: np.ndarray, t_s: np.ndarray, dt: np.ndarray, slot: np.ndarray,
+                     truck: np.ndarray, signals: Mapping[str, np.ndarray], out: dict[str, np.ndarray]) -> None:
+        """The compiled path of :meth:`step_rows`: one kernel call per family for the rows between admissions,
+        the variants without a kernel frame by frame over them (:meth:`_step_frames`)."""
         n_rows = len(slot)
         step_of_row = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n_rows]))
         dt_rows = dt[starts][step_of_row]  # a step's frame takes its first row's Δt
@@ -192,8 +204,37 @@ class FrameStepper:
                              for name in SIGNALS + FLAGS if name in signals or name not in OPTIONAL_SIGNALS})
             vehicle = VehicleParams(**{name: values[rows] for name, values in constants.items()})
             inputs = RowInputs(FrameFeatures(frame, vehicle), slot[rows], dt_rows[rows], vehicle.mass_true_kg)
-            for variant, outputs in step_rows(self.bank, inputs).items():
+            step_frames = partial(self._step_frames, steps=starts[(starts >= start) & (starts < end)], first=start,
+                                  end=end, t_s=t_s, dt=dt, slot=slot, signals=signals)
+            for variant, outputs in step_rows(self.bank, inputs, step_frames).items():
                 for output, values in outputs.items():
                     out[self._column_of[variant][output]][rows] = values
             last = end - 1 - np.unique(slot[rows][::-1], return_index=True)[1]
             self.bank.previous_speed_[slot[last]] = frame.wheel_speed_mps[last - start]
+
+    def _step_frames(self, variants: Sequence[tuple[str, Estimator, np.ndarray | None]], *, steps: np.ndarray,
+                     first: int, end: int, t_s: np.ndarray, dt: np.ndarray, slot: np.ndarray,
+                     signals: Mapping[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
+        """Variants without a kernel, (name, estimator, mass rows or None), stepped frame by frame over rows
+        ``first:end`` (the steps starting at ``steps``, no admission among them but at the first);
+        their outputs as rows.
+
+        Each frame is :meth:`_frame`'s; the differentiated wheel speed starts from the bank's previous
+        speed (a copy: each phase steps the same frames).
+        """
+        previous = self.bank.previous_speed_.copy()
+        outputs = {name: {output: np.empty(end - first, dtype=self.columns[column])
+                          for output, column in self._column_of[name].items()} for name, _, _ in variants}
+        for start, stop in zip(steps, np.r_[steps[1:], end]):
+            at = slot[start:stop]
+            frame = self._frame(start, stop, t_s, dt, at, signals)
+            features = FrameFeatures(frame, self.vehicle, previous)
+            for name, est, mass in variants:
+                frame_mass = None
+                if mass is not None:
+                    frame_mass = np.full(self.vehicle.n_slots, np.nan)
+                    frame_mass[at] = mass[start - first:stop - first]
+                for output, values in est.step(frame, frame_mass, features).items():
+                    outputs[name][output][start - first:stop - first] = values[at]
+            remember_wheel_speed(previous, frame)
+        return outputs

@@ -11,11 +11,11 @@ from estimators.bank import EstimatorBank, VariantSpec, default_variants, preset
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
 from estimators.kernels import using
 from estimators.kernels.families import FAMILY_OF
-from estimators.kernels.plan import KernelPlan, rows_supported
+from estimators.kernels.plan import KernelPlan
 from estimators.mass import MFFRLS
 from estimators.presets import TUNED_IMM, TUNED_SLOPE
 from estimators.registry import REGISTRY, create
-from estimators.slope import KinematicModel
+from estimators.slope import CKFDynamic, KinematicModel
 from estimators.synthetic import coupled_log
 from runner.logs.frames import FrameStepper
 
@@ -145,25 +145,34 @@ def _rows_of(log, trucks_per_slot):
     return t[keep], slot[keep], truck[keep], signals
 
 
-@pytest.mark.slow
-def test_whole_series_rows_equal_the_frame_by_frame_reference_across_admissions_and_calls():
+def _series(variants, backend, trucks=None):
+    """Every column of a FrameStepper over a realistic log whose 6 slots are taken by 3 trips each (the first
+    two of one truck where ``trucks`` says so), fed in two calls split at a step boundary."""
     log = _realistic_log(duration_s=60.0)
     vehicles = {slot * 3 + turn: {f: float(getattr(log.vehicle, f)[slot]) * (1.0 + 0.01 * turn) for f in VEHICLE_FIELDS}
                 for slot in range(6) for turn in range(3)}
     t, slot, truck, signals = _rows_of(log, 3)
-    halves = np.searchsorted(t, t[len(t) // 2])  # two calls, split at a step boundary
-    outputs = {}
-    for backend in ("numpy", "numba"):
-        with using(backend):
-            stepper = FrameStepper(COMPILED_VARIANTS, vehicles, 6)
-            assert rows_supported(stepper.bank)
-            parts = [stepper.step_rows(t[a:b], 0.1, slot[a:b], truck[a:b], {k: v[a:b] for k, v in signals.items()})
-                     for a, b in ((0, halves), (halves, len(t)))]
-        outputs[backend] = {column: np.concatenate([p[column] for p in parts]) for column in parts[0]}
-    assert list(outputs["numba"]) == list(outputs["numpy"])
-    for column, values in outputs["numpy"].items():
-        np.testing.assert_array_equal(outputs["numba"][column], values, err_msg=column)
-    assert outputs["numba"]["imm_ckf.updated"].sum() > 0.8 * len(t)
+    halves = np.searchsorted(t, t[len(t) // 2])
+    with using(backend):
+        stepper = FrameStepper(variants, vehicles, 6, trucks)
+        parts = [stepper.step_rows(t[a:b], 0.1, slot[a:b], truck[a:b], {k: v[a:b] for k, v in signals.items()})
+                 for a, b in ((0, halves), (halves, len(t)))]
+    return {column: np.concatenate([p[column] for p in parts]) for column in parts[0]}, stepper
+
+
+def _assert_same_columns(reference, compiled):
+    assert list(compiled) == list(reference) and len(reference) > 0
+    for column, values in reference.items():
+        np.testing.assert_array_equal(compiled[column], values, err_msg=column)
+
+
+@pytest.mark.slow
+def test_whole_series_rows_equal_the_frame_by_frame_reference_across_admissions_and_calls():
+    reference, _ = _series(COMPILED_VARIANTS, "numpy")
+    compiled, stepper = _series(COMPILED_VARIANTS, "numba")
+    assert KernelPlan(stepper.bank.estimators_, {}).all_compiled
+    _assert_same_columns(reference, compiled)
+    assert compiled["imm_ckf.updated"].sum() > 0.8 * len(compiled["imm_ckf.updated"])
 
 
 class _Squared(MFFRLS):
@@ -183,6 +192,29 @@ def test_a_plugin_subclass_runs_its_numpy_step_inside_a_compiled_bank(monkeypatc
                            for backend in ("numpy", "numba"))
     _assert_same(reference, compiled)
     assert not np.array_equal(compiled[-1]["squared"]["mass_kg"], compiled[-1]["mffrls"]["mass_kg"])
+
+
+class _PluginFilter(CKFDynamic):
+    """A plugin slope filter: a subclass has no kernel, so it runs its numpy step."""
+
+
+@pytest.mark.slow
+def test_plugins_and_kernels_mix_on_the_whole_series_path(monkeypatch):
+    """A compiled slope filter on a plugin's mass, a plugin filter on a compiled mass and on the true mass,
+    beside every other kind; admissions with resets and trip starts, two calls."""
+    monkeypatch.setitem(REGISTRY, "squared", (_Squared, {}))
+    monkeypatch.setitem(REGISTRY, "plugin_filter", (_PluginFilter, {}))
+    variants = [*VARIANTS, VariantSpec("squared", "squared"), VariantSpec("imm_on_plugin", "imm_ckf", {}, "squared"),
+                VariantSpec("plugin_on_mffrls", "plugin_filter", {}, "mffrls"),
+                VariantSpec("plugin_on_plugin", "plugin_filter", {}, "squared"),
+                VariantSpec("plugin_on_truth", "plugin_filter", {}, "true")]
+    trucks = {slot * 3 + turn: f"truck-{slot}-{min(turn, 1)}" for slot in range(6) for turn in range(3)}
+    reference, _ = _series(variants, "numpy", trucks)
+    compiled, stepper = _series(variants, "numba", trucks)
+    assert not KernelPlan(stepper.bank.estimators_, {}).all_compiled
+    _assert_same_columns(reference, compiled)
+    assert not np.array_equal(compiled["imm_on_plugin.slope_rad"], compiled["imm_ckf.slope_rad"])
+    assert compiled["plugin_on_mffrls.updated"].sum() > 0.5 * len(compiled["plugin_on_mffrls.updated"])
 
 
 def test_a_filter_whose_model_was_swapped_after_bind_runs_its_numpy_step():
