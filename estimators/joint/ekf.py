@@ -43,6 +43,7 @@ import numpy as np
 from estimators.base import TORQUE_BALANCE_SIGNALS, Estimator, require, require_pair
 from estimators.features import FrameFeatures
 from estimators.frame import Frame
+from estimators.kernels import step_alone
 from estimators.joint.law import BETA, MASS_SCALE_KG, OFFSET, THETA, V, JointLaw, Mode
 from estimators.mass.supervision import validated_mass_bounds
 
@@ -183,6 +184,9 @@ class JointEKF(Estimator):
 
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
+        compiled = step_alone(self, frame, mass_kg, features)
+        if compiled is not None:
+            return compiled
         features = FrameFeatures(frame, self.vehicle_) if features is None else features
         law = self._law(features)
         speed = frame.wheel_speed_mps

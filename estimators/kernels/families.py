@@ -16,7 +16,10 @@ from collections.abc import Callable
 import numpy as np
 
 from estimators.base import Estimator
-from estimators.kernels.inputs import RowInputs
+from estimators.joint import CalibratedJointEKF, JointEKF
+from estimators.joint.law import MASS_SCALE_KG
+from estimators.kernels.inputs import RowInputs, kernel_array
+from estimators.kernels.joint import JOINT_PARAMS, joint_rows
 from estimators.kernels.mass import (OFFSET_PARAMS, RLS_MF_PARAMS, RLS_PARAMS, offset_rows, rls_mf_rows,
                                      rls_rows)
 from estimators.kernels.slope import FILTER_PARAMS, IMM_PARAMS, filter_rows, imm_rows
@@ -182,6 +185,29 @@ def _run_rls_mf(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.
     return out
 
 
+def _joint_params(est: JointEKF) -> tuple[float, ...]:
+    """The :data:`~estimators.kernels.joint.JOINT_PARAMS` row (limits and bounds as ``JointEKF`` computes them)."""
+    theta_lower, theta_upper = MASS_SCALE_KG / np.array(est.mass_bounds_kg)[::-1]
+    limits = (est.support_ratio * est.prior_std) ** 2
+    return (*est.measurement_noise, *est.gate, *est.process_noise, theta_lower, theta_upper, *limits,
+            isinstance(est, CalibratedJointEKF), est.accel_input_std)
+
+
+def _run_joint(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs(("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2", "updated", "gated",
+                    "lateral_assumed"), (*_FLAGS, "lateral_assumed"), (len(params), inputs.n_rows))
+    law = inputs.joint_law
+    spread = inputs.dt[None, :] * params[:, JOINT_PARAMS.index("accel_input_std"), None]
+    # (Δt σ_in)² with pow (an array exponent), as the reference's float ** 2; squaring differs in the last bit
+    kinematic_noise = np.power(spread, np.full_like(spread, 2.0))
+    joint_rows(floats, params, inputs.slots, inputs.dt, inputs.active, inputs.speed, law.mode,
+               *(kernel_array(values, np.float64) for values in (law.force_N, law.rotating_mass_kg, law.aero,
+                                                                   law.rolling, law.yaw_coupling, law.cornering,
+                                                                   law.accel, law.pitch)),
+               kernel_array(law.lateral_assumed, np.bool_), kinematic_noise, *out.values())
+    return out
+
+
 def _slope_inputs(inputs: RowInputs) -> tuple[np.ndarray, ...]:
     return (inputs.slots, inputs.dt, inputs.active, inputs.speed, inputs.accel, inputs.traction, inputs.yaw_coupling,
             inputs.cornering, inputs.aero, inputs.rolling, inputs.sin_steer, inputs.traction_known)
@@ -209,6 +235,7 @@ def _standard_imm(est: IMMCKF) -> bool:
     return tuple(map(type, est.models_)) == (KinematicModel, DynamicModel) and est.algebra is CUBATURE
 
 
+_JOINT_FIELDS = (Field("x_", (4,)), Field("P_", (4, 4)))
 _GAUSSIAN_CLOCKS = (Field("prev_speed_"), Field("monitor_.rejected_s_"))
 
 #: Every kernel family, mass families first (the slope families read their masses).
@@ -221,6 +248,9 @@ FAMILIES: tuple[Family, ...] = (
     Family("rls_mf", (RLSMultipleForgetting,),
            tuple(Field(name) for name in ("theta1_", "theta2_", "P00_", "P01_", "P11_", "prev_speed_")), (),
            RLS_MF_PARAMS, _rls_mf_params, _run_rls_mf),
+    Family("joint", (JointEKF,), _JOINT_FIELDS, (), JOINT_PARAMS, _joint_params, _run_joint),
+    Family("joint_calibrated", (CalibratedJointEKF,), (*_JOINT_FIELDS, Field("torque_gain_"), Field("gain_ratio_min_")),
+           (), JOINT_PARAMS, _joint_params, _run_joint),
     Family("filter", (CKFKinematic, CKFDynamic, EKFKinematic, EKFDynamic), (Field("state_", (5,)), *_GAUSSIAN_CLOCKS),
            (), FILTER_PARAMS, _filter_params, _run_filters, needs_mass=True, composed=_standard_filter),
     Family("imm", (IMMCKF,), (Field("state_", (5, 2)), Field("mu_", (2,)), *_GAUSSIAN_CLOCKS), (), IMM_PARAMS,

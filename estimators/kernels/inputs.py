@@ -17,6 +17,7 @@ from functools import cached_property
 import numpy as np
 
 from estimators.features import FrameFeatures
+from estimators.joint.law import JointLaw
 
 
 def kernel_array(values: np.ndarray, dtype: type) -> np.ndarray:
@@ -125,3 +126,8 @@ class RowInputs:
     @cached_property
     def traction_known(self) -> np.ndarray:
         return self._flag(self.features.traction_known)
+
+    @cached_property
+    def joint_law(self) -> JointLaw:
+        """The joint EKF's law of every row (:meth:`JointLaw.from_features`)."""
+        return JointLaw.from_features(self.features)
