@@ -20,10 +20,11 @@ from estimators.joint import CalibratedJointEKF, JointEKF
 from estimators.joint.law import MASS_SCALE_KG
 from estimators.kernels.inputs import RowInputs, kernel_array
 from estimators.kernels.joint import JOINT_PARAMS, joint_rows
-from estimators.kernels.mass import (OFFSET_PARAMS, RLS_MF_PARAMS, RLS_PARAMS, offset_rows, rls_mf_rows,
-                                     rls_rows)
+from estimators.kernels.mass import (EXCITED_PARAMS, OFFSET_PARAMS, RLS_MF_PARAMS, RLS_PARAMS, SCALED_OFFSET_PARAMS,
+                                     SCALED_RLS_PARAMS, excited_rows, offset_rows, rls_mf_rows, rls_rows)
 from estimators.kernels.slope import FILTER_PARAMS, IMM_PARAMS, filter_rows, imm_rows
-from estimators.mass import FFRLS, MFFRLS, MFFRLSOffset, RLSMultipleForgetting
+from estimators.mass import (FFRLS, MFFRLS, ExcitedMFFRLS, MFFRLSOffset, RLSMultipleForgetting, ScaledMFFRLS,
+                             ScaledMFFRLSOffset)
 from estimators.slope import CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF
 from estimators.slope.algebra import CUBATURE, LINEARISED
 from estimators.slope.models import DynamicModel, KinematicModel
@@ -113,7 +114,7 @@ _FLAGS = ("updated", "gated", "reset")
 
 def _rls_params(est: FFRLS) -> tuple[float, ...]:
     """The :data:`~estimators.kernels.mass.RLS_PARAMS` row."""
-    huber_c = est.huber_c if isinstance(est, MFFRLS) else np.inf  # c = ∞ gives ψ = 1 exactly: FFRLS
+    huber_c = getattr(est, "huber_c", np.inf)  # FFRLS and the scaled kinds have none: c = ∞ gives ψ = 1 exactly
     return (est.forgetting, huber_c, *est.mass_bounds_kg, est.min_speed_mps, est.min_excitation_mps2,
             est.gate_brake, est.gate_shifting, est.require_sign_agreement, est.residual_std**2)
 
@@ -123,6 +124,11 @@ def _offset_params(est: MFFRLSOffset) -> tuple[float, ...]:
     prior_m, prior_c = est.prior_information_
     return (*_rls_params(est), prior_m, prior_c, est.initial_mass_kg, est.offset_min_spread_mps2**2,
             est.offset_min_samples)
+
+
+def _scale_params(est) -> tuple[float, float]:
+    """k_H and γ = 1 − λ_s of a scaled kind."""
+    return est.huber_k, 1.0 - est.scale_forgetting
 
 
 def _rls_mf_params(est: RLSMultipleForgetting) -> tuple[float, ...]:
@@ -167,6 +173,13 @@ def _run_rls(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.nda
     out = _outputs((*_MASS_OUT, "updated", "gated"), _FLAGS, (len(params), inputs.n_rows))
     rls_rows(floats, params, inputs.slots, inputs.speed, inputs.brake, inputs.shifting, inputs.force, inputs.excitation,
              inputs.regression_present, *out.values())
+    return out
+
+
+def _run_excited(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs((*_MASS_OUT, "updated", "gated"), _FLAGS, (len(params), inputs.n_rows))
+    excited_rows(floats, params, inputs.slots, inputs.dt, inputs.active, inputs.speed, inputs.brake, inputs.shifting,
+                 inputs.force, inputs.excitation, inputs.regression_present, *out.values())
     return out
 
 
@@ -235,16 +248,24 @@ def _standard_imm(est: IMMCKF) -> bool:
     return tuple(map(type, est.models_)) == (KinematicModel, DynamicModel) and est.algebra is CUBATURE
 
 
+_OFFSET_FIELDS = tuple(Field(name) for name in ("theta_", "c_", "J00_", "J01_", "J11_", "phi_count_", "phi_sum_",
+                                               "phi_sq_sum_"))
 _JOINT_FIELDS = (Field("x_", (4,)), Field("P_", (4, 4)))
 _GAUSSIAN_CLOCKS = (Field("prev_speed_"), Field("monitor_.rejected_s_"))
 
 #: Every kernel family, mass families first (the slope families read their masses).
 FAMILIES: tuple[Family, ...] = (
     Family("rls", (FFRLS, MFFRLS), (Field("theta_"), Field("P_")), (), RLS_PARAMS, _rls_params, _run_rls),
-    Family("offset", (MFFRLSOffset,),
-           tuple(Field(name) for name in ("theta_", "c_", "J00_", "J01_", "J11_", "phi_count_", "phi_sum_",
-                                          "phi_sq_sum_")),
-           (Field("offset_free_"),), OFFSET_PARAMS, _offset_params, _run_offset),
+    Family("offset", (MFFRLSOffset,), _OFFSET_FIELDS, (Field("offset_free_"),), OFFSET_PARAMS, _offset_params,
+           _run_offset),
+    Family("rls_scaled", (ScaledMFFRLS,), (Field("theta_"), Field("P_"), Field("residual_mad_")), (),
+           SCALED_RLS_PARAMS, lambda est: (*_rls_params(est), *_scale_params(est)), _run_rls),
+    Family("offset_scaled", (ScaledMFFRLSOffset,), (*_OFFSET_FIELDS, Field("residual_mad_")), (Field("offset_free_"),),
+           SCALED_OFFSET_PARAMS, lambda est: (*_offset_params(est), *_scale_params(est)), _run_offset),
+    Family("rls_excited", (ExcitedMFFRLS,),
+           tuple(Field(name) for name in ("theta_", "P_", "force_hp_", "excitation_hp_", "previous_force_",
+                                          "previous_excitation_")), (),
+           EXCITED_PARAMS, lambda est: (*_rls_params(est), est.highpass_time_constant_s), _run_excited),
     Family("rls_mf", (RLSMultipleForgetting,),
            tuple(Field(name) for name in ("theta1_", "theta2_", "P00_", "P01_", "P11_", "prev_speed_")), (),
            RLS_MF_PARAMS, _rls_mf_params, _run_rls_mf),

@@ -136,8 +136,10 @@ class FFRLS(_ForceRegression):
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
         compiled = step_alone(self, frame, mass_kg, features)
-        if compiled is not None:
-            return compiled
+        return compiled if compiled is not None else self._reference_step(frame, features)
+
+    def _reference_step(self, frame: Frame, features: FrameFeatures | None) -> dict[str, np.ndarray]:
+        """The numpy step (module docstring), the reference of the compiled one."""
         y, phi, present, accept = self._signals(frame, features)
         lam = self.forgetting
         with np.errstate(invalid="ignore"):

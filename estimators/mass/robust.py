@@ -78,13 +78,12 @@ class _ScaledHuber:
         super().reset(slots)
         self.residual_mad_[slots] = self.initial_scale_N * MAD_PER_SIGMA
 
-    def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
-             features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
+    def _reference_step(self, frame: Frame, features: FrameFeatures | None) -> dict[str, np.ndarray]:
         """The base class's step with ψ from the current scale; then the accepted residuals update the scale."""
         features = FrameFeatures(frame, self.vehicle_) if features is None else features
         with np.errstate(invalid="ignore"):
             residual = self._residual(features)
-        out = super().step(frame, mass_kg, features)
+        out = super()._reference_step(frame, features)
         self._track_scale(residual, out["updated"])
         return out
 
