@@ -229,6 +229,6 @@ def rls_mf_rows(state, params, slots, dt, active, speed, brake, shifting, force,
             out_mass[j, r] = 1.0 / x[0]
             out_var[j, r] = p[7] * x[2] / math.pow(x[0], 4.0)
             out_slope[j, r] = math.asin(sin_b)
-            out_slope_var[j, r] = p[7] * x[4] / (1.0 - sin_b * sin_b)
+            out_slope_var[j, r] = p[7] * x[4] / (1.0 - sin_b * sin_b) if abs(x[1]) < 1.0 else math.nan
             out_updated[j, r] = accept
             out_gated[j, r] = present and not accept

@@ -50,7 +50,9 @@ class RLSMultipleForgetting(Estimator):
 
     v̇_x is the backward difference of consecutive wheel speeds (this baseline
     does not use the accelerometer, as in Vahidi et al.).  Variances by the
-    delta method: Var m ≈ σ² P₁₁ / θ₁⁴, Var β ≈ σ² P₂₂ / (1 − θ₂²).
+    delta method: Var m ≈ σ² P₁₁ / θ₁⁴, Var β ≈ σ² P₂₂ / (1 − θ₂²); NaN where
+    |θ₂| ≥ 1 (a grade beyond ±90°, reported as ±90°: arcsin has no slope
+    there, so no information supports a variance; 1 − θ₂² = 0 gave ∞).
 
     Parameters
     ----------
@@ -151,11 +153,13 @@ class RLSMultipleForgetting(Estimator):
         remember_wheel_speed(self.prev_speed_, frame)
         var = self.residual_std**2
         sin_b = np.clip(self.theta2_, -1.0, 1.0)
+        with np.errstate(divide="ignore"):  # |θ₂| ≥ 1 divides by zero: NaN there (class docstring)
+            slope_var = np.where(np.abs(self.theta2_) < 1.0, var * P11 / (1.0 - sin_b**2), np.nan)
         return {
             "mass_kg": 1.0 / self.theta1_,
             "mass_var_kg2": var * P00 / self.theta1_**4,
             "slope_rad": np.arcsin(sin_b),
-            "slope_var_rad2": var * P11 / (1.0 - sin_b**2),
+            "slope_var_rad2": slope_var,
             "updated": accept,
             "gated": present & ~accept,
         }

@@ -32,6 +32,12 @@ EXTRA_VARIANTS = [
     VariantSpec("ffrls_ungated", "ffrls", {"gate_brake": False, "gate_shifting": False, "min_excitation_mps2": 0.0}),
     VariantSpec("offset_late", "mffrls_offset", {"offset_min_samples": 300.0, "require_sign_agreement": True}),
     VariantSpec("rls_mf_fast", "rls_mf", {"forgetting_mass": 0.99, "gate_brake": False}),
+    VariantSpec("scaled_sign", "mffrls_scaled", {"require_sign_agreement": True, "huber_k": 0.5}),
+    VariantSpec("offset_scaled_late", "mffrls_offset_scaled", {"offset_min_samples": 300.0, "scale_forgetting": 0.9}),
+    VariantSpec("excited_ungated", "mffrls_excited", {"gate_brake": False, "highpass_time_constant_s": 2.0,
+                                                      "require_sign_agreement": True}),
+    VariantSpec("joint_strict", "joint_ekf", {"support_ratio": 0.05, "gate": (2.0, 2.0)}),
+    VariantSpec("joint_wide_gain", "joint_ekf_calibrated", {"gain_limit": 0.9}),
 ]
 VARIANTS = default_variants() + preset_variants("tuned") + EXTRA_VARIANTS
 #: The variants whose kinds have kernels (the others run their numpy step inside a compiled bank).
@@ -54,16 +60,20 @@ def _realistic_log(n=6, duration_s=80.0, seed=3):
     sig["accel_long_mps2"][::37] += 0.8
     sig["accel_long_mps2"][::53] -= 0.6
     sig["accel_long_mps2"][:, 5] += 0.05
+    sig["accel_long_mps2"][80:83, 2] = np.nan  # no torque, no accelerometer: the joint EKF's blind law
+    sig["yaw_rate_radps"][200:230, 3] = np.nan  # the lateral terms assumed
     return log
 
 
-def _run_bank(backend, variants, log, reset_at=(250, (2, 5))):
+def _run_bank(backend, variants, log, reset_at=(250, (2, 5)), trip_at=(700, (0, 1))):
     with using(backend):
         bank = EstimatorBank(variants).bind(log.vehicle)
         steps = []
         for k in range(log.n_steps):
             if k == reset_at[0]:
                 bank.reset(np.array(reset_at[1]))
+            if k == trip_at[0]:
+                bank.start_trip(np.array(trip_at[1], dtype=int))
             steps.append(bank.step(log.frame(k)))
     return steps
 
@@ -88,6 +98,10 @@ def test_a_bank_of_every_kind_and_branch_steps_bit_identically_on_both_paths():
     assert totals["updated"] > 10_000 and totals["gated"] > 50 and totals["reset"] > 0  # every branch ran
     offset = [step["offset_late"]["offset_mps2"] for step in compiled]
     assert offset[0][0] == 0.0 and any(np.any(o != 0.0) for o in offset)  # the offset switch flipped
+    joint = {output: np.array([step["joint_strict"][output] for step in compiled]) for output in
+             ("mass_kg", "slope_rad", "lateral_assumed", "gated")}
+    assert np.isnan(joint["mass_kg"]).any() and np.isfinite(joint["mass_kg"]).any()  # support lost and found
+    assert joint["lateral_assumed"].any() and joint["gated"].any()
 
 
 def test_variants_of_a_family_are_stepped_in_one_kernel_call():
@@ -95,7 +109,8 @@ def test_variants_of_a_family_are_stepped_in_one_kernel_call():
     bank = EstimatorBank(COMPILED_VARIANTS).bind(log.vehicle)
     plan = KernelPlan(bank.estimators_, {v.name: v.mass_source for v in COMPILED_VARIANTS})
     families = {group.family.name: len(group.names) for group in plan.mass_groups + plan.slope_groups}
-    assert families == {"rls": 4, "offset": 2, "rls_mf": 2, "filter": 11, "imm": 4} and plan.all_compiled
+    assert families == {"rls": 4, "offset": 2, "rls_scaled": 2, "offset_scaled": 2, "rls_excited": 2, "rls_mf": 2,
+                        "joint": 2, "joint_calibrated": 2, "filter": 11, "imm": 4} and plan.all_compiled
     for group in plan.mass_groups + plan.slope_groups:  # one parameter per documented kernel column
         assert group.params.shape == (len(group.names), len(group.family.columns))
 
@@ -260,3 +275,36 @@ def test_the_kernel_cache_follows_the_modules_whose_code_and_constants_the_kerne
         monkeypatch.setattr(type(tmp_path), "read_bytes",
                             lambda path, name=edited: read_bytes(path) + (b"#" if path.name == name else b""))
         assert kernels._cache_dir() != original, edited
+
+
+def test_the_calibrated_joint_ekf_learns_the_same_gain_on_both_paths():
+    log = _realistic_log(duration_s=50.0)
+    log.vehicle.curb_mass_kg[:] = 0.95 * log.vehicle.mass_true_kg  # nearly empty: the trip calibrates
+    runs, gains = {}, {}
+    for backend in ("numpy", "numba"):
+        with using(backend):
+            est = create("joint_ekf_calibrated", gain_limit=0.9).bind(log.vehicle)
+            runs[backend] = [{"joint": est.step(frame)} for frame in log.frames()]
+            est.start_trip(np.arange(6))  # the calibration, numpy on both paths, reads the kernel's state
+            runs[backend] += [{"joint": est.step(frame)} for frame in log.frames()]
+            gains[backend] = est.torque_gain_.copy()
+    _assert_same(runs["numpy"], runs["numba"])
+    np.testing.assert_array_equal(gains["numba"], gains["numpy"])
+    assert np.any(gains["numba"] != 1.0)
+
+
+def test_rls_mf_reports_no_slope_variance_where_its_grade_leaves_the_sine_range_on_both_paths():
+    log = coupled_log(n=3, duration_s=40.0, seed=3)
+    log.signals["wheel_speed_mps"][200:203, 1] -= 30.0  # a wheel-speed fault drives θ₂ beyond 1
+    runs = {}
+    for backend in ("numpy", "numba"):
+        with using(backend), warnings.catch_warnings():
+            warnings.simplefilter("error")
+            est = create("rls_mf").bind(log.vehicle)
+            runs[backend] = [{"rls_mf": est.step(frame)} for frame in log.frames()]
+    _assert_same(runs["numpy"], runs["numba"])
+    var = np.array([step["rls_mf"]["slope_var_rad2"] for step in runs["numba"]])
+    slope = np.array([step["rls_mf"]["slope_rad"] for step in runs["numba"]])
+    assert not np.isinf(var).any()
+    np.testing.assert_array_equal(np.isnan(var), np.abs(slope) == np.pi / 2)  # NaN exactly at the clipped grade
+    assert np.isnan(var).sum() > 0 and np.isfinite(var).sum() > 0.9 * var.size
