@@ -22,7 +22,9 @@ Modules
 :mod:`~estimators.kernels.families`: the estimator classes each kernel steps, their packed state and parameters
 :mod:`~estimators.kernels.gaussian`: scalar twins of the slope models' acceleration law and filter algebra
 :mod:`~estimators.kernels.inputs`: the arrays a kernel call reads, rows of frame signals and their features
-:mod:`~estimators.kernels.mass`: the mass kernels (FFRLS/MFFRLS, MFFRLS with offset, RLS with multiple forgetting)
+:mod:`~estimators.kernels.joint`: the joint mass-slope-offset EKF and its calibrated twin
+:mod:`~estimators.kernels.mass`: the mass kernels (FFRLS/MFFRLS and their scaled and high-passed kinds, MFFRLS with
+offset and its scaled kind, RLS with multiple forgetting)
 :mod:`~estimators.kernels.plan`: a bank's variants grouped by kernel family, one kernel call per family and step
 :mod:`~estimators.kernels.slope`: the slope kernels (the Gaussian filters and the IMM)
 :mod:`~estimators.kernels.warm`: every kernel compiled or loaded from the cache before it is timed
