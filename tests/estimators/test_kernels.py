@@ -308,3 +308,15 @@ def test_rls_mf_reports_no_slope_variance_where_its_grade_leaves_the_sine_range_
     assert not np.isinf(var).any()
     np.testing.assert_array_equal(np.isnan(var), np.abs(slope) == np.pi / 2)  # NaN exactly at the clipped grade
     assert np.isnan(var).sum() > 0 and np.isfinite(var).sum() > 0.9 * var.size
+
+
+def test_one_slot_of_the_joint_ekfs_steps_bit_identically_on_both_paths():
+    """One slot makes einsum's contracted axis contiguous, where numpy sums pairs (estimators.kernels.joint)."""
+    log = coupled_log(n=1, duration_s=60.0, seed=2)
+    log.signals["brake"][200:230, 0] = True
+    log.signals["accel_long_mps2"][240:250, 0] = np.nan
+    variants = [VariantSpec(kind, kind) for kind in ("joint_ekf", "joint_ekf_calibrated")]
+    reference, compiled = (_run_bank(backend, variants, log, reset_at=(300, (0,)), trip_at=(450, (0,)))
+                           for backend in ("numpy", "numba"))
+    _assert_same(reference, compiled)
+    assert sum(int(step["joint_ekf"]["updated"][0]) for step in compiled) > 400
