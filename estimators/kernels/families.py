@@ -16,11 +16,15 @@ from collections.abc import Callable
 import numpy as np
 
 from estimators.base import Estimator
-from estimators.kernels.inputs import RowInputs
-from estimators.kernels.mass import (OFFSET_PARAMS, RLS_MF_PARAMS, RLS_PARAMS, offset_rows, rls_mf_rows,
-                                     rls_rows)
+from estimators.joint import CalibratedJointEKF, JointEKF
+from estimators.joint.law import MASS_SCALE_KG
+from estimators.kernels.inputs import RowInputs, kernel_array
+from estimators.kernels.joint import JOINT_PARAMS, joint_rows
+from estimators.kernels.mass import (EXCITED_PARAMS, OFFSET_PARAMS, RLS_MF_PARAMS, RLS_PARAMS, SCALED_OFFSET_PARAMS,
+                                     SCALED_RLS_PARAMS, excited_rows, offset_rows, rls_mf_rows, rls_rows)
 from estimators.kernels.slope import FILTER_PARAMS, IMM_PARAMS, filter_rows, imm_rows
-from estimators.mass import FFRLS, MFFRLS, MFFRLSOffset, RLSMultipleForgetting
+from estimators.mass import (FFRLS, MFFRLS, ExcitedMFFRLS, MFFRLSOffset, RLSMultipleForgetting, ScaledMFFRLS,
+                             ScaledMFFRLSOffset)
 from estimators.slope import CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF
 from estimators.slope.algebra import CUBATURE, LINEARISED
 from estimators.slope.models import DynamicModel, KinematicModel
@@ -110,7 +114,7 @@ _FLAGS = ("updated", "gated", "reset")
 
 def _rls_params(est: FFRLS) -> tuple[float, ...]:
     """The :data:`~estimators.kernels.mass.RLS_PARAMS` row."""
-    huber_c = est.huber_c if isinstance(est, MFFRLS) else np.inf  # c = ∞ gives ψ = 1 exactly: FFRLS
+    huber_c = getattr(est, "huber_c", np.inf)  # FFRLS and the scaled kinds have none: c = ∞ gives ψ = 1 exactly
     return (est.forgetting, huber_c, *est.mass_bounds_kg, est.min_speed_mps, est.min_excitation_mps2,
             est.gate_brake, est.gate_shifting, est.require_sign_agreement, est.residual_std**2)
 
@@ -120,6 +124,11 @@ def _offset_params(est: MFFRLSOffset) -> tuple[float, ...]:
     prior_m, prior_c = est.prior_information_
     return (*_rls_params(est), prior_m, prior_c, est.initial_mass_kg, est.offset_min_spread_mps2**2,
             est.offset_min_samples)
+
+
+def _scale_params(est) -> tuple[float, float]:
+    """k_H and γ = 1 − λ_s of a scaled kind."""
+    return est.huber_k, 1.0 - est.scale_forgetting
 
 
 def _rls_mf_params(est: RLSMultipleForgetting) -> tuple[float, ...]:
@@ -167,6 +176,13 @@ def _run_rls(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.nda
     return out
 
 
+def _run_excited(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs((*_MASS_OUT, "updated", "gated"), _FLAGS, (len(params), inputs.n_rows))
+    excited_rows(floats, params, inputs.slots, inputs.dt, inputs.active, inputs.speed, inputs.brake, inputs.shifting,
+                 inputs.force, inputs.excitation, inputs.regression_present, *out.values())
+    return out
+
+
 def _run_offset(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
     out = _outputs((*_MASS_OUT, "offset_mps2", "updated", "gated"), _FLAGS, (len(params), inputs.n_rows))
     offset_rows(floats, flags, params, inputs.slots, inputs.speed, inputs.brake, inputs.shifting, inputs.force,
@@ -179,6 +195,29 @@ def _run_rls_mf(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.
                    (len(params), inputs.n_rows))
     rls_mf_rows(floats, params, inputs.slots, inputs.dt, inputs.active, inputs.speed, inputs.brake, inputs.shifting,
                 inputs.force, inputs.rolling_accel, *out.values())
+    return out
+
+
+def _joint_params(est: JointEKF) -> tuple[float, ...]:
+    """The :data:`~estimators.kernels.joint.JOINT_PARAMS` row (limits and bounds as ``JointEKF`` computes them)."""
+    theta_lower, theta_upper = MASS_SCALE_KG / np.array(est.mass_bounds_kg)[::-1]
+    limits = (est.support_ratio * est.prior_std) ** 2
+    return (*est.measurement_noise, *est.gate, *est.process_noise, theta_lower, theta_upper, *limits,
+            isinstance(est, CalibratedJointEKF), est.accel_input_std)
+
+
+def _run_joint(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs(("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2", "updated", "gated",
+                    "lateral_assumed"), (*_FLAGS, "lateral_assumed"), (len(params), inputs.n_rows))
+    law = inputs.joint_law
+    spread = inputs.dt[None, :] * params[:, JOINT_PARAMS.index("accel_input_std"), None]
+    # (Δt σ_in)² with pow (an array exponent), as the reference's float ** 2; squaring differs in the last bit
+    kinematic_noise = np.power(spread, np.full_like(spread, 2.0))
+    joint_rows(floats, params, inputs.slots, inputs.dt, inputs.active, inputs.speed, law.mode,
+               *(kernel_array(values, np.float64) for values in (law.force_N, law.rotating_mass_kg, law.aero,
+                                                                   law.rolling, law.yaw_coupling, law.cornering,
+                                                                   law.accel, law.pitch)),
+               kernel_array(law.lateral_assumed, np.bool_), kinematic_noise, *out.values())
     return out
 
 
@@ -209,18 +248,30 @@ def _standard_imm(est: IMMCKF) -> bool:
     return tuple(map(type, est.models_)) == (KinematicModel, DynamicModel) and est.algebra is CUBATURE
 
 
+_OFFSET_FIELDS = tuple(Field(name) for name in ("theta_", "c_", "J00_", "J01_", "J11_", "phi_count_", "phi_sum_",
+                                               "phi_sq_sum_"))
+_JOINT_FIELDS = (Field("x_", (4,)), Field("P_", (4, 4)))
 _GAUSSIAN_CLOCKS = (Field("prev_speed_"), Field("monitor_.rejected_s_"))
 
 #: Every kernel family, mass families first (the slope families read their masses).
 FAMILIES: tuple[Family, ...] = (
     Family("rls", (FFRLS, MFFRLS), (Field("theta_"), Field("P_")), (), RLS_PARAMS, _rls_params, _run_rls),
-    Family("offset", (MFFRLSOffset,),
-           tuple(Field(name) for name in ("theta_", "c_", "J00_", "J01_", "J11_", "phi_count_", "phi_sum_",
-                                          "phi_sq_sum_")),
-           (Field("offset_free_"),), OFFSET_PARAMS, _offset_params, _run_offset),
+    Family("offset", (MFFRLSOffset,), _OFFSET_FIELDS, (Field("offset_free_"),), OFFSET_PARAMS, _offset_params,
+           _run_offset),
+    Family("rls_scaled", (ScaledMFFRLS,), (Field("theta_"), Field("P_"), Field("residual_mad_")), (),
+           SCALED_RLS_PARAMS, lambda est: (*_rls_params(est), *_scale_params(est)), _run_rls),
+    Family("offset_scaled", (ScaledMFFRLSOffset,), (*_OFFSET_FIELDS, Field("residual_mad_")), (Field("offset_free_"),),
+           SCALED_OFFSET_PARAMS, lambda est: (*_offset_params(est), *_scale_params(est)), _run_offset),
+    Family("rls_excited", (ExcitedMFFRLS,),
+           tuple(Field(name) for name in ("theta_", "P_", "force_hp_", "excitation_hp_", "previous_force_",
+                                          "previous_excitation_")), (),
+           EXCITED_PARAMS, lambda est: (*_rls_params(est), est.highpass_time_constant_s), _run_excited),
     Family("rls_mf", (RLSMultipleForgetting,),
            tuple(Field(name) for name in ("theta1_", "theta2_", "P00_", "P01_", "P11_", "prev_speed_")), (),
            RLS_MF_PARAMS, _rls_mf_params, _run_rls_mf),
+    Family("joint", (JointEKF,), _JOINT_FIELDS, (), JOINT_PARAMS, _joint_params, _run_joint),
+    Family("joint_calibrated", (CalibratedJointEKF,), (*_JOINT_FIELDS, Field("torque_gain_"), Field("gain_ratio_min_")),
+           (), JOINT_PARAMS, _joint_params, _run_joint),
     Family("filter", (CKFKinematic, CKFDynamic, EKFKinematic, EKFDynamic), (Field("state_", (5,)), *_GAUSSIAN_CLOCKS),
            (), FILTER_PARAMS, _filter_params, _run_filters, needs_mass=True, composed=_standard_filter),
     Family("imm", (IMMCKF,), (Field("state_", (5, 2)), Field("mu_", (2,)), *_GAUSSIAN_CLOCKS), (), IMM_PARAMS,

@@ -11,11 +11,11 @@ from estimators.bank import EstimatorBank, VariantSpec, default_variants, preset
 from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
 from estimators.kernels import using
 from estimators.kernels.families import FAMILY_OF
-from estimators.kernels.plan import KernelPlan, rows_supported
+from estimators.kernels.plan import KernelPlan
 from estimators.mass import MFFRLS
 from estimators.presets import TUNED_IMM, TUNED_SLOPE
 from estimators.registry import REGISTRY, create
-from estimators.slope import KinematicModel
+from estimators.slope import CKFDynamic, KinematicModel
 from estimators.synthetic import coupled_log
 from runner.logs.frames import FrameStepper
 
@@ -32,6 +32,12 @@ EXTRA_VARIANTS = [
     VariantSpec("ffrls_ungated", "ffrls", {"gate_brake": False, "gate_shifting": False, "min_excitation_mps2": 0.0}),
     VariantSpec("offset_late", "mffrls_offset", {"offset_min_samples": 300.0, "require_sign_agreement": True}),
     VariantSpec("rls_mf_fast", "rls_mf", {"forgetting_mass": 0.99, "gate_brake": False}),
+    VariantSpec("scaled_sign", "mffrls_scaled", {"require_sign_agreement": True, "huber_k": 0.5}),
+    VariantSpec("offset_scaled_late", "mffrls_offset_scaled", {"offset_min_samples": 300.0, "scale_forgetting": 0.9}),
+    VariantSpec("excited_ungated", "mffrls_excited", {"gate_brake": False, "highpass_time_constant_s": 2.0,
+                                                      "require_sign_agreement": True}),
+    VariantSpec("joint_strict", "joint_ekf", {"support_ratio": 0.05, "gate": (2.0, 2.0)}),
+    VariantSpec("joint_wide_gain", "joint_ekf_calibrated", {"gain_limit": 0.9}),
 ]
 VARIANTS = default_variants() + preset_variants("tuned") + EXTRA_VARIANTS
 #: The variants whose kinds have kernels (the others run their numpy step inside a compiled bank).
@@ -54,16 +60,20 @@ def _realistic_log(n=6, duration_s=80.0, seed=3):
     sig["accel_long_mps2"][::37] += 0.8
     sig["accel_long_mps2"][::53] -= 0.6
     sig["accel_long_mps2"][:, 5] += 0.05
+    sig["accel_long_mps2"][80:83, 2] = np.nan  # no torque, no accelerometer: the joint EKF's blind law
+    sig["yaw_rate_radps"][200:230, 3] = np.nan  # the lateral terms assumed
     return log
 
 
-def _run_bank(backend, variants, log, reset_at=(250, (2, 5))):
+def _run_bank(backend, variants, log, reset_at=(250, (2, 5)), trip_at=(700, (0, 1))):
     with using(backend):
         bank = EstimatorBank(variants).bind(log.vehicle)
         steps = []
         for k in range(log.n_steps):
             if k == reset_at[0]:
                 bank.reset(np.array(reset_at[1]))
+            if k == trip_at[0]:
+                bank.start_trip(np.array(trip_at[1], dtype=int))
             steps.append(bank.step(log.frame(k)))
     return steps
 
@@ -88,6 +98,10 @@ def test_a_bank_of_every_kind_and_branch_steps_bit_identically_on_both_paths():
     assert totals["updated"] > 10_000 and totals["gated"] > 50 and totals["reset"] > 0  # every branch ran
     offset = [step["offset_late"]["offset_mps2"] for step in compiled]
     assert offset[0][0] == 0.0 and any(np.any(o != 0.0) for o in offset)  # the offset switch flipped
+    joint = {output: np.array([step["joint_strict"][output] for step in compiled]) for output in
+             ("mass_kg", "slope_rad", "lateral_assumed", "gated")}
+    assert np.isnan(joint["mass_kg"]).any() and np.isfinite(joint["mass_kg"]).any()  # support lost and found
+    assert joint["lateral_assumed"].any() and joint["gated"].any()
 
 
 def test_variants_of_a_family_are_stepped_in_one_kernel_call():
@@ -95,7 +109,8 @@ def test_variants_of_a_family_are_stepped_in_one_kernel_call():
     bank = EstimatorBank(COMPILED_VARIANTS).bind(log.vehicle)
     plan = KernelPlan(bank.estimators_, {v.name: v.mass_source for v in COMPILED_VARIANTS})
     families = {group.family.name: len(group.names) for group in plan.mass_groups + plan.slope_groups}
-    assert families == {"rls": 4, "offset": 2, "rls_mf": 2, "filter": 11, "imm": 4} and plan.all_compiled
+    assert families == {"rls": 4, "offset": 2, "rls_scaled": 2, "offset_scaled": 2, "rls_excited": 2, "rls_mf": 2,
+                        "joint": 2, "joint_calibrated": 2, "filter": 11, "imm": 4} and plan.all_compiled
     for group in plan.mass_groups + plan.slope_groups:  # one parameter per documented kernel column
         assert group.params.shape == (len(group.names), len(group.family.columns))
 
@@ -145,25 +160,34 @@ def _rows_of(log, trucks_per_slot):
     return t[keep], slot[keep], truck[keep], signals
 
 
-@pytest.mark.slow
-def test_whole_series_rows_equal_the_frame_by_frame_reference_across_admissions_and_calls():
+def _series(variants, backend, trucks=None):
+    """Every column of a FrameStepper over a realistic log whose 6 slots are taken by 3 trips each (the first
+    two of one truck where ``trucks`` says so), fed in two calls split at a step boundary."""
     log = _realistic_log(duration_s=60.0)
     vehicles = {slot * 3 + turn: {f: float(getattr(log.vehicle, f)[slot]) * (1.0 + 0.01 * turn) for f in VEHICLE_FIELDS}
                 for slot in range(6) for turn in range(3)}
     t, slot, truck, signals = _rows_of(log, 3)
-    halves = np.searchsorted(t, t[len(t) // 2])  # two calls, split at a step boundary
-    outputs = {}
-    for backend in ("numpy", "numba"):
-        with using(backend):
-            stepper = FrameStepper(COMPILED_VARIANTS, vehicles, 6)
-            assert rows_supported(stepper.bank)
-            parts = [stepper.step_rows(t[a:b], 0.1, slot[a:b], truck[a:b], {k: v[a:b] for k, v in signals.items()})
-                     for a, b in ((0, halves), (halves, len(t)))]
-        outputs[backend] = {column: np.concatenate([p[column] for p in parts]) for column in parts[0]}
-    assert list(outputs["numba"]) == list(outputs["numpy"])
-    for column, values in outputs["numpy"].items():
-        np.testing.assert_array_equal(outputs["numba"][column], values, err_msg=column)
-    assert outputs["numba"]["imm_ckf.updated"].sum() > 0.8 * len(t)
+    halves = np.searchsorted(t, t[len(t) // 2])
+    with using(backend):
+        stepper = FrameStepper(variants, vehicles, 6, trucks)
+        parts = [stepper.step_rows(t[a:b], 0.1, slot[a:b], truck[a:b], {k: v[a:b] for k, v in signals.items()})
+                 for a, b in ((0, halves), (halves, len(t)))]
+    return {column: np.concatenate([p[column] for p in parts]) for column in parts[0]}, stepper
+
+
+def _assert_same_columns(reference, compiled):
+    assert list(compiled) == list(reference) and len(reference) > 0
+    for column, values in reference.items():
+        np.testing.assert_array_equal(compiled[column], values, err_msg=column)
+
+
+@pytest.mark.slow
+def test_whole_series_rows_equal_the_frame_by_frame_reference_across_admissions_and_calls():
+    reference, _ = _series(COMPILED_VARIANTS, "numpy")
+    compiled, stepper = _series(COMPILED_VARIANTS, "numba")
+    assert KernelPlan(stepper.bank.estimators_, {}).all_compiled
+    _assert_same_columns(reference, compiled)
+    assert compiled["imm_ckf.updated"].sum() > 0.8 * len(compiled["imm_ckf.updated"])
 
 
 class _Squared(MFFRLS):
@@ -183,6 +207,29 @@ def test_a_plugin_subclass_runs_its_numpy_step_inside_a_compiled_bank(monkeypatc
                            for backend in ("numpy", "numba"))
     _assert_same(reference, compiled)
     assert not np.array_equal(compiled[-1]["squared"]["mass_kg"], compiled[-1]["mffrls"]["mass_kg"])
+
+
+class _PluginFilter(CKFDynamic):
+    """A plugin slope filter: a subclass has no kernel, so it runs its numpy step."""
+
+
+@pytest.mark.slow
+def test_plugins_and_kernels_mix_on_the_whole_series_path(monkeypatch):
+    """A compiled slope filter on a plugin's mass, a plugin filter on a compiled mass and on the true mass,
+    beside every other kind; admissions with resets and trip starts, two calls."""
+    monkeypatch.setitem(REGISTRY, "squared", (_Squared, {}))
+    monkeypatch.setitem(REGISTRY, "plugin_filter", (_PluginFilter, {}))
+    variants = [*VARIANTS, VariantSpec("squared", "squared"), VariantSpec("imm_on_plugin", "imm_ckf", {}, "squared"),
+                VariantSpec("plugin_on_mffrls", "plugin_filter", {}, "mffrls"),
+                VariantSpec("plugin_on_plugin", "plugin_filter", {}, "squared"),
+                VariantSpec("plugin_on_truth", "plugin_filter", {}, "true")]
+    trucks = {slot * 3 + turn: f"truck-{slot}-{min(turn, 1)}" for slot in range(6) for turn in range(3)}
+    reference, _ = _series(variants, "numpy", trucks)
+    compiled, stepper = _series(variants, "numba", trucks)
+    assert not KernelPlan(stepper.bank.estimators_, {}).all_compiled
+    _assert_same_columns(reference, compiled)
+    assert not np.array_equal(compiled["imm_on_plugin.slope_rad"], compiled["imm_ckf.slope_rad"])
+    assert compiled["plugin_on_mffrls.updated"].sum() > 0.5 * len(compiled["plugin_on_mffrls.updated"])
 
 
 def test_a_filter_whose_model_was_swapped_after_bind_runs_its_numpy_step():
@@ -228,3 +275,48 @@ def test_the_kernel_cache_follows_the_modules_whose_code_and_constants_the_kerne
         monkeypatch.setattr(type(tmp_path), "read_bytes",
                             lambda path, name=edited: read_bytes(path) + (b"#" if path.name == name else b""))
         assert kernels._cache_dir() != original, edited
+
+
+def test_the_calibrated_joint_ekf_learns_the_same_gain_on_both_paths():
+    log = _realistic_log(duration_s=50.0)
+    log.vehicle.curb_mass_kg[:] = 0.95 * log.vehicle.mass_true_kg  # nearly empty: the trip calibrates
+    runs, gains = {}, {}
+    for backend in ("numpy", "numba"):
+        with using(backend):
+            est = create("joint_ekf_calibrated", gain_limit=0.9).bind(log.vehicle)
+            runs[backend] = [{"joint": est.step(frame)} for frame in log.frames()]
+            est.start_trip(np.arange(6))  # the calibration, numpy on both paths, reads the kernel's state
+            runs[backend] += [{"joint": est.step(frame)} for frame in log.frames()]
+            gains[backend] = est.torque_gain_.copy()
+    _assert_same(runs["numpy"], runs["numba"])
+    np.testing.assert_array_equal(gains["numba"], gains["numpy"])
+    assert np.any(gains["numba"] != 1.0)
+
+
+def test_rls_mf_reports_no_slope_variance_where_its_grade_leaves_the_sine_range_on_both_paths():
+    log = coupled_log(n=3, duration_s=40.0, seed=3)
+    log.signals["wheel_speed_mps"][200:203, 1] -= 30.0  # a wheel-speed fault drives θ₂ beyond 1
+    runs = {}
+    for backend in ("numpy", "numba"):
+        with using(backend), warnings.catch_warnings():
+            warnings.simplefilter("error")
+            est = create("rls_mf").bind(log.vehicle)
+            runs[backend] = [{"rls_mf": est.step(frame)} for frame in log.frames()]
+    _assert_same(runs["numpy"], runs["numba"])
+    var = np.array([step["rls_mf"]["slope_var_rad2"] for step in runs["numba"]])
+    slope = np.array([step["rls_mf"]["slope_rad"] for step in runs["numba"]])
+    assert not np.isinf(var).any()
+    np.testing.assert_array_equal(np.isnan(var), np.abs(slope) == np.pi / 2)  # NaN exactly at the clipped grade
+    assert np.isnan(var).sum() > 0 and np.isfinite(var).sum() > 0.9 * var.size
+
+
+def test_one_slot_of_the_joint_ekfs_steps_bit_identically_on_both_paths():
+    """One slot makes einsum's contracted axis contiguous, where numpy sums pairs (estimators.kernels.joint)."""
+    log = coupled_log(n=1, duration_s=60.0, seed=2)
+    log.signals["brake"][200:230, 0] = True
+    log.signals["accel_long_mps2"][240:250, 0] = np.nan
+    variants = [VariantSpec(kind, kind) for kind in ("joint_ekf", "joint_ekf_calibrated")]
+    reference, compiled = (_run_bank(backend, variants, log, reset_at=(300, (0,)), trip_at=(450, (0,)))
+                           for backend in ("numpy", "numba"))
+    _assert_same(reference, compiled)
+    assert sum(int(step["joint_ekf"]["updated"][0]) for step in compiled) > 400
