@@ -25,6 +25,7 @@ Output vocabulary
 ``p_kinematic``           IMM probability of the kinematic model
 ``p_dynamic``             IMM probability of the dynamic model
 ``offset_mps2``           accelerometer offset estimate, m/s²
+``offset_var_m2ps4``      its variance, (m/s²)²
 ``updated``               bool: a measurement update was applied this step
 ``gated``                 bool: a present measurement was rejected (mass
                           supervision or chi-square innovation gate)
@@ -65,6 +66,7 @@ OUTPUT_KEYS: dict[str, str] = {
     "p_kinematic": "IMM probability of the kinematic model",
     "p_dynamic": "IMM probability of the dynamic model",
     "offset_mps2": "accelerometer offset estimate, m/s²",
+    "offset_var_m2ps4": "variance of the accelerometer offset estimate, (m/s²)²",
     "updated": "a measurement update was applied this step",
     "gated": "a present measurement was rejected by supervision or chi-square gating",
     "reset": "the divergence monitor re-initialised the slope filter from this step's measurement",

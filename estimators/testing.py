@@ -54,6 +54,7 @@ OUTPUT_RANGES: dict[str, tuple[float, float, str]] = {
     "p_kinematic": (0.0, 1.0, "probability"),
     "p_dynamic": (0.0, 1.0, "probability"),
     "offset_mps2": (-10.0, 10.0, "m/s²"),
+    "offset_var_m2ps4": (0.0, np.inf, "(m/s²)²"),
 }
 #: Steps before a check's probe, so that the state has moved away from its start.
 WARMUP_STEPS = 150

@@ -95,7 +95,8 @@ class JointEKF(Estimator):
     quantity = "mass+slope"
     requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"mass": TORQUE_BALANCE_SIGNALS,
                                                              "slope": TORQUE_BALANCE_SIGNALS}
-    outputs = ("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2", "updated", "gated",
+    outputs = ("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2", "offset_var_m2ps4",
+               "updated", "gated",
                "lateral_assumed")
 
     def __init__(self, process_noise=DEFAULT_PROCESS_NOISE, measurement_noise=DEFAULT_MEASUREMENT_NOISE,
@@ -225,6 +226,7 @@ class JointEKF(Estimator):
             "slope_rad": np.where(var[BETA] <= limit[BETA], self.x_[BETA], nan),
             "slope_var_rad2": np.where(var[BETA] <= limit[BETA], var[BETA], nan),
             "offset_mps2": np.where(var[OFFSET] <= limit[OFFSET], self.x_[OFFSET], nan),
+            "offset_var_m2ps4": np.where(var[OFFSET] <= limit[OFFSET], var[OFFSET], nan),
             "updated": updated,
             "gated": gated,
             "lateral_assumed": assumed,

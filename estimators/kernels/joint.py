@@ -154,7 +154,7 @@ def joint_step(x, P, scratch, p, law, speed, dt, kinematic_noise, pairwise):
 @njit
 def joint_rows(state, params, slots, dt, active, speed, mode, force, m_rot, aero, rolling, yaw, corner, accel,
                pitch, assumed, kinematic_noise, out_mass, out_mass_var, out_slope, out_slope_var, out_offset,
-               out_updated, out_gated, out_assumed):
+               out_offset_var, out_updated, out_gated, out_assumed):
     """Step rows of the joint EKFs of ``params`` (V, len(JOINT_PARAMS)), state (V, 20 or 22, S)."""
     pairwise = state.shape[2] == 1
     x, P, scratch = np.empty(4), np.empty((4, 4)), np.empty((4, 4))
@@ -185,14 +185,14 @@ def joint_rows(state, params, slots, dt, active, speed, mode, force, m_rot, aero
                     xs[i] = x[i]
                     for k in range(4):
                         xs[_P + 4 * i + k] = P[i, k]
-            store_outputs(xs, p, j, r, out_mass, out_mass_var, out_slope, out_slope_var, out_offset)
+            store_outputs(xs, p, j, r, out_mass, out_mass_var, out_slope, out_slope_var, out_offset, out_offset_var)
             out_updated[j, r] = updated
             out_gated[j, r] = gated
             out_assumed[j, r] = filtered and assumed[r]
 
 
 @njit
-def store_outputs(xs, p, j, r, out_mass, out_mass_var, out_slope, out_slope_var, out_offset):
+def store_outputs(xs, p, j, r, out_mass, out_mass_var, out_slope, out_slope_var, out_offset, out_offset_var):
     """The supported estimates of a slot's state, NaN where the posterior std exceeds the limit (``_outputs``)."""
     theta, var_beta, var_offset, var_theta = xs[3], xs[_P + 5], xs[_P + 10], xs[_P + 15]
     mass = MASS_SCALE_KG / theta
@@ -203,3 +203,4 @@ def store_outputs(xs, p, j, r, out_mass, out_mass_var, out_slope, out_slope_var,
     out_slope[j, r] = xs[1] if var_beta <= p[11] else np.nan
     out_slope_var[j, r] = var_beta if var_beta <= p[11] else np.nan
     out_offset[j, r] = xs[2] if var_offset <= p[12] else np.nan
+    out_offset_var[j, r] = var_offset if var_offset <= p[12] else np.nan

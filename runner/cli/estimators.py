@@ -70,7 +70,7 @@ def listed_kinds(experiment: str | None) -> tuple[list[Kind], list[str]]:
         except ValueError as err:
             errors.append(f"{where}{err}")
     if doc is not None and not errors:
-        from runner.experiment.variants import parse_variants
+        from runner.experiment import parse_variants
 
         try:
             parse_variants(doc, source)

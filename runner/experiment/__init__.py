@@ -14,10 +14,10 @@ from runner.experiment.schema import (
     TOP_KEYS, Experiment, ExperimentError, default_experiment_text, load_experiment, parse_experiment,
     read_experiment_document,
 )
-from runner.experiment.variants import expand_presets, import_path_kinds
+from runner.experiment.variants import expand_presets, import_path_kinds, parse_variants
 
 __all__ = [
     "TOP_KEYS", "Experiment", "ExperimentError", "RunConfig", "ScoringConfig", "default_experiment_text", "expand_grid",
-    "expand_presets", "import_path_kinds", "load_experiment", "load_grid", "parse_experiment", "read_estimators",
-    "read_experiment_document", "run_name", "with_value",
+    "expand_presets", "import_path_kinds", "load_experiment", "load_grid", "parse_experiment", "parse_variants",
+    "read_estimators", "read_experiment_document", "run_name", "with_value",
 ]

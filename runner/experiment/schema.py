@@ -109,6 +109,11 @@ class Experiment:
     grid_point: dict = field(default_factory=dict)
 
     @property
+    def frame_signals(self) -> frozenset[str]:
+        """The frame signals the run gives its estimators: its sensors' channels, and the grade map's if any."""
+        return self.sensors.frame_signals(grade_map=bool(self.estimation.grade_map))
+
+    @property
     def run_id(self) -> str:
         """Content hash of the document with its presets expanded: same experiment and seed, same id.
 

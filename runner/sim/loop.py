@@ -194,8 +194,7 @@ class FleetLoop:
             self.slots.capacity,
             SensorSuite(self.slots.capacity, experiment.sensors, experiment.seed),
             faults,
-            EstimatorBank(experiment.estimators,
-                          experiment.sensors.frame_signals(grade_map=bool(experiment.estimation.grade_map))),
+            EstimatorBank(experiment.estimators, experiment.frame_signals),
             DriverModel(self.slots.capacity, experiment.driver),
         )
         code = {truck: k for k, truck in enumerate(truck_ids)}

@@ -13,7 +13,7 @@ from estimators.registry import create
 from estimators.synthetic import coupled_log, paper_truck, synthesize
 from estimators.testing import check_estimator
 
-OUTPUTS = ("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2")
+OUTPUTS = ("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2", "offset_var_m2ps4")
 
 
 def _with_driveline(log, pitch: float = 0.004):
@@ -83,6 +83,7 @@ def test_joint_ekf_recovers_mass_offset_and_slope():
     slope_err = np.asarray(slopes)[-1000:] - log.truth["slope_rad"][-1000:]
     np.testing.assert_allclose(out["mass_kg"], log.vehicle.mass_true_kg, rtol=0.03)
     np.testing.assert_allclose(out["offset_mps2"], 0.15, atol=0.01)
+    assert np.all(np.sqrt(out["offset_var_m2ps4"]) < 0.01)  # its own error bound is as tight as the test's
     assert np.sqrt(np.mean(slope_err**2)) < np.deg2rad(0.15)
     assert np.all(np.sqrt(out["mass_var_kg2"]) < 0.03 * out["mass_kg"])
 
@@ -94,7 +95,7 @@ def test_joint_ekf_reports_nan_where_nothing_supports_an_estimate():
     est = JointEKF().bind(log.vehicle)
     for frame in log.frames():
         out = est.step(frame)
-    assert np.isnan(out["offset_mps2"]).all()
+    assert np.isnan(out["offset_mps2"]).all() and np.isnan(out["offset_var_m2ps4"]).all()
     assert np.isfinite(out["mass_kg"][0]) and np.isfinite(out["slope_rad"][0])
     assert np.isnan(out["mass_kg"][1]) and np.isnan(out["slope_rad"][1])
     assert out["lateral_assumed"].sum() == 0
