@@ -32,7 +32,7 @@ from estimators import plugins
 from estimators.base import Estimator
 from estimators.joint import CalibratedJointEKF, JointEKF
 from estimators.mass import (FFRLS, MFFRLS, ExcitedMFFRLS, MapGradeMFFRLS, MapOffsetMFFRLS, MFFRLSOffset,
-                             RLSMultipleForgetting, ScaledMFFRLS, ScaledMFFRLSOffset)
+                             RLSMultipleForgetting, ScaledMFFRLS, ScaledMFFRLSOffset, ShiftMass)
 from estimators.slope import (PAPER_COMPENSATOR_WEIGHT, PAPER_GATE, PAPER_MEASUREMENT_NOISE, PAPER_PROCESS_NOISE,
                               PAPER_TRANSITION, CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF,
                               MapCKFDynamic, MapCKFKinematic, MapIMMCKF)
@@ -49,6 +49,7 @@ REGISTRY: dict[str, tuple[type[Estimator], dict[str, object]]] = {
     "mffrls_offset_scaled": (ScaledMFFRLSOffset, {"forgetting": 0.9995, "huber_k": 1.345}),
     "mffrls_excited": (ExcitedMFFRLS, {"forgetting": 0.9995, "huber_c": 200.0}),
     "rls_mf": (RLSMultipleForgetting, {"forgetting_mass": 0.9995, "forgetting_grade": 0.95}),
+    "shift_mass": (ShiftMass, {}),
     "ckf_kinematic": (CKFKinematic, dict(_SLOPE)),
     "ckf_dynamic": (CKFDynamic, dict(_DYNAMIC)),
     "ekf_kinematic": (EKFKinematic, dict(_SLOPE)),

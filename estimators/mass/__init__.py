@@ -5,6 +5,7 @@
 :mod:`~estimators.mass.robust` (both with a Huber threshold relative to a running MAD scale),
 :mod:`~estimators.mass.excitation` (MFFRLS on high-pass filtered signals in well-excited windows),
 :mod:`~estimators.mass.rls_mf` (Vahidi et al.'s multiple forgetting of mass and grade),
+:mod:`~estimators.mass.transient` (differences across shifts and throttle steps, no accelerometer),
 :mod:`~estimators.mass.map_grade` (MFFRLS with a grade map: CAN-only on the map's grade, or the offset against it),
 all supervised by :mod:`~estimators.mass.supervision`.
 """
@@ -16,8 +17,10 @@ from estimators.mass.offset import MFFRLSOffset
 from estimators.mass.rls_mf import RLSMultipleForgetting
 from estimators.mass.robust import MAD_PER_SIGMA, ScaledMFFRLS, ScaledMFFRLSOffset
 from estimators.mass.supervision import MassSupervision, validated_mass_bounds
+from estimators.mass.transient import ShiftMass
 
 __all__ = [
     "FFRLS", "MAD_PER_SIGMA", "MFFRLS", "ExcitedMFFRLS", "MFFRLSOffset", "MapGradeMFFRLS", "MapOffsetMFFRLS",
-    "MassSupervision", "RLSMultipleForgetting", "ScaledMFFRLS", "ScaledMFFRLSOffset", "validated_mass_bounds",
+    "MassSupervision", "RLSMultipleForgetting", "ScaledMFFRLS", "ScaledMFFRLSOffset", "ShiftMass",
+    "validated_mass_bounds",
 ]

@@ -1,0 +1,293 @@
+r"""Mass from force transients (gear shifts, throttle steps) without an accelerometer, batched over slots.
+
+The body-frame balance of :mod:`estimators.vehicle_dynamics` on a straight road,
+
+.. math::
+
+    (m + m_{rot})\,\dot v = F_t - k v|v| - D(t), \qquad D = m g (f \cos\beta + \sin\beta),
+
+has the slope only in D, which changes with the road, not with the driver.
+Each slot's usable samples are cut into *blocks* of at most ``block_s``
+(a block also ends where the regime changes: a shift starts or ends, or the
+gear changes).  A block of n samples gives, by least squares of the wheel
+speed on time, its acceleration â (variance σ_v² / Σ(t − t̄)²) and, at its
+centroid time t̄, the mean force
+
+.. math::
+
+    y = \overline{F_t - k v|v|} - m_{rot}\,\hat a, \qquad\text{so that}\qquad m\,\hat a = y - D(\bar t),
+
+with F_t = T i_g i_0 η / r_e while the clutch is closed, F_t = 0 while a shift
+interrupts traction, and m_rot = m_rot(i_g) of
+:func:`~estimators.vehicle_dynamics.rotating_mass` (the engine side only while
+the clutch is closed).  Three consecutive blocks P, S, Q of an unbroken chain
+(no brake, no slow or missing sample between them) form an *event*: D is
+interpolated linearly between the centroids of P and Q, λ = (t̄_S − t̄_P)/(t̄_Q − t̄_P),
+so that with the weights c = (−(1 − λ), 1, −λ)
+
+.. math::
+
+    \varphi = \textstyle\sum_w c_w \hat a_w, \qquad y = \textstyle\sum_w c_w y_w, \qquad y = m \varphi + e
+
+with the slope, rolling resistance and any linear drift of them cancelled
+(the differences of Fathy, Kang & Stein 2008; the shift idea of Bae, Ryu &
+Gerdes 2001 and Lingman & Schmidtbauer 2002).  An event counts when its force
+change |Σ c_w F̄_w| reaches ``min_force_change_N``.  The events are combined by
+bias-compensated weighted least squares: with the residual variance
+:math:`v = \sum c_w^2 [(\hat m + m_{rot,w})^2 \sigma_{a,w}^2 + \sigma_F^2]`,
+a Huber weight ψ = min(1, k/|z|) of the standardised residual z = (y − m̂ φ)/√v
+(once the estimate is reported) and w = ψ / v,
+
+.. math::
+
+    A = \frac{1}{\sigma_0^2} + \sum w (\varphi^2 - s_{\varphi\varphi}), \quad
+    B = \frac{m_0}{\sigma_0^2} + \sum w (\varphi y + s_{\varphi y}), \quad
+    \hat m = B / A, \quad \operatorname{var}\hat m = 1 / A,
+
+where :math:`s_{\varphi\varphi} = \sum c_w^2 \sigma_{a,w}^2` and
+:math:`s_{\varphi y} = \sum c_w^2 m_{rot,w} \sigma_{a,w}^2` remove the
+errors-in-variables bias of the noisy accelerations (E[φ̂²] = φ² + s_φφ,
+E[φ̂ ŷ] = m φ² − s_φy).  Consecutive events share blocks, so 1/A understates
+the variance somewhat.  The estimate is reported (else NaN) once at least
+``min_events`` events counted and √(1/A) ≤ ``max_relative_std`` · m̂.
+
+Assumptions: a straight road (no turning terms); the clutch is closed when the
+engine speed is within ``max_clutch_slip`` of the speed the wheels and the
+gear impose (assumed closed without an engine speed); missing rotating
+inertias count as 0; the accelerations' noise is the wheel speed's white
+noise ``wheel_speed_std_mps``; ``force_std_N`` is the error of a block's mean force.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import ClassVar
+
+import numpy as np
+
+from estimators.base import TORQUE_BALANCE_SIGNALS, Estimator, require
+from estimators.features import FrameFeatures
+from estimators.frame import Frame
+from estimators.mass.supervision import validated_mass_bounds
+from estimators.vehicle_dynamics import rotating_mass
+
+#: Regime of a block: none yet, traction with the clutch closed, a shift.
+NO_BLOCK, ENGAGED, SHIFT = 0, 1, 2
+#: Fewest samples of a block that gives an acceleration.
+MIN_BLOCK_SAMPLES = 3
+#: Running sums of the block in progress: n, Στ, Στ², Σv, Στv, ΣF (τ = t − t_start).
+_SUMS = ("n", "s_t", "s_tt", "s_v", "s_tv", "s_f")
+#: Summary of a completed block: â, σ_a², y, F̄, t̄, m_rot, valid.
+_SUMMARY = ("accel", "accel_var", "force_y", "force", "time", "rot_mass", "valid")
+
+
+class ShiftMass(Estimator):
+    """Mass from the force transients of shifts and throttle steps, no accelerometer (module docstring).
+
+    Parameters
+    ----------
+    block_s : float
+        Longest block, s (> 0; a shift of the bench's trucks takes 1 s).
+    min_force_change_N : float
+        Smallest force change |Σ c_w F̄_w| of an event that counts, N (>= 0).
+    wheel_speed_std_mps : float
+        White noise σ_v of the wheel speed, m/s (> 0).
+    force_std_N : float
+        Error σ_F of a block's mean force (torque noise, unmodelled forces), N (>= 0).
+    huber_k : float
+        Huber threshold on the standardised event residual (> 0).
+    min_events, max_relative_std : int, float
+        Report the mass after this many events, once √var / m̂ is at most this.
+    max_clutch_slip : float
+        Largest relative difference of engine and gear-imposed speed with the clutch closed (> 0).
+    min_speed_mps : float
+        No sample below this wheel speed, m/s.
+    initial_mass_kg, initial_mass_std_kg : float
+        Prior mean m_0 and standard deviation σ_0, kg.
+    mass_bounds_kg : (float, float)
+        Range the reported estimate is clipped to, kg.
+
+    Attributes
+    ----------
+    info_, moment_ : ndarray (N,)
+        A (1/kg²) and B (1/kg) of the module docstring.
+    events_ : ndarray (N,)
+        Events counted.
+    regime_, gear_ : ndarray (N,)
+        Regime and gear ratio of the block in progress.
+    n_, s_t_, s_tt_, s_v_, s_tv_, s_f_, start_s_, block_rot_mass_ : ndarray (N,)
+        Its running sums, start time (s) and m_rot (kg).
+    prev_*_, last_*_ : ndarray (N,)
+        Summaries of the two last completed blocks of the chain (P and S).
+    """
+
+    quantity = "mass"
+    outputs = ("mass_kg", "mass_var_kg2", "updated", "gated")
+    requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"mass": TORQUE_BALANCE_SIGNALS}
+
+    def __init__(self, block_s: float = 1.0, min_force_change_N: float = 500.0, wheel_speed_std_mps: float = 0.0205,
+                 force_std_N: float = 200.0, huber_k: float = 2.0, min_events: int = 3,
+                 max_relative_std: float = 0.1, max_clutch_slip: float = 0.05, min_speed_mps: float = 2.0,
+                 initial_mass_kg: float = 20000.0, initial_mass_std_kg: float = 10000.0,
+                 mass_bounds_kg=(2000.0, 80000.0)):
+        owner = type(self).__name__
+        require(block_s > 0, owner, "block_s", block_s, "a block length > 0 s")
+        require(min_force_change_N >= 0, owner, "min_force_change_N", min_force_change_N, "a force >= 0 N")
+        require(wheel_speed_std_mps > 0, owner, "wheel_speed_std_mps", wheel_speed_std_mps, "a noise > 0 m/s")
+        require(force_std_N >= 0, owner, "force_std_N", force_std_N, "a force error >= 0 N")
+        require(huber_k > 0, owner, "huber_k", huber_k, "a positive threshold")
+        require(min_events >= 1 and float(min_events) == int(min_events), owner, "min_events", min_events,
+                "a whole number >= 1")
+        require(max_relative_std > 0, owner, "max_relative_std", max_relative_std, "a positive fraction")
+        require(max_clutch_slip > 0, owner, "max_clutch_slip", max_clutch_slip, "a positive fraction")
+        require(min_speed_mps >= 0, owner, "min_speed_mps", min_speed_mps, "a non-negative speed")
+        require(initial_mass_kg > 0, owner, "initial_mass_kg", initial_mass_kg, "a positive mass")
+        require(initial_mass_std_kg > 0, owner, "initial_mass_std_kg", initial_mass_std_kg, "a positive number")
+        self.mass_bounds_kg = validated_mass_bounds(owner, mass_bounds_kg, initial_mass_kg)
+        self.block_s = block_s
+        self.min_force_change_N = min_force_change_N
+        self.wheel_speed_std_mps = wheel_speed_std_mps
+        self.force_std_N = force_std_N
+        self.huber_k = huber_k
+        self.min_events = min_events
+        self.max_relative_std = max_relative_std
+        self.max_clutch_slip = max_clutch_slip
+        self.min_speed_mps = min_speed_mps
+        self.initial_mass_kg = initial_mass_kg
+        self.initial_mass_std_kg = initial_mass_std_kg
+
+    def _allocate(self, n_slots: int) -> None:
+        for name in ("info_", "moment_", "events_", "regime_", "gear_", "start_s_", "block_rot_mass_",
+                     *(f"{s}_" for s in _SUMS)):
+            setattr(self, name, np.zeros(n_slots))
+        for name in _SUMMARY:
+            for role in ("prev", "last"):
+                setattr(self, f"{role}_{name}_", np.zeros(n_slots, dtype=bool if name == "valid" else float))
+
+    def reset(self, slots: np.ndarray) -> None:
+        self.info_[slots] = 1.0 / self.initial_mass_std_kg**2
+        self.moment_[slots] = self.initial_mass_kg / self.initial_mass_std_kg**2
+        self.events_[slots] = 0.0
+        self._clear_block(slots)
+        self.prev_valid_[slots] = False
+        self.last_valid_[slots] = False
+
+    def _clear_block(self, slots: np.ndarray) -> None:
+        """No block in progress at ``slots`` (index or mask)."""
+        self.regime_[slots] = NO_BLOCK
+        for name in _SUMS:
+            getattr(self, f"{name}_")[slots] = 0.0
+
+    def _samples(self, frame: Frame, features: FrameFeatures) -> dict[str, np.ndarray]:
+        """Per slot: the sample's regime (NO_BLOCK: stops the chain), gear, force F_t − k v|v| and m_rot."""
+        veh, v = self.vehicle_, frame.wheel_speed_mps
+        with np.errstate(invalid="ignore"):
+            wheel_rpm = v / veh.wheel_radius_m * frame.gear_ratio * veh.final_drive * 60.0 / (2.0 * np.pi)
+            slip = np.abs(frame.engine_speed_rpm - wheel_rpm) > self.max_clutch_slip * wheel_rpm
+            moving = frame.active & np.isfinite(v) & (v >= self.min_speed_mps) & ~frame.brake
+            engaged = moving & ~frame.shifting & np.isfinite(features.traction_force_N) & ~slip
+            shift = moving & frame.shifting
+            coupled = rotating_mass(frame.gear_ratio, veh.final_drive, veh.driveline_efficiency, veh.wheel_radius_m,
+                                    veh.engine_inertia_kgm2, veh.gearbox_inertia_kgm2, veh.wheel_inertia_kgm2)
+            wheels = veh.wheel_inertia_kgm2 / (veh.wheel_radius_m * veh.wheel_radius_m)
+            drag = veh.drag_force(v)
+        regime = np.where(engaged, ENGAGED, np.where(shift, SHIFT, NO_BLOCK))
+        present = frame.active & np.isfinite(v) & (frame.shifting | np.isfinite(features.traction_force_N))
+        return {"regime": regime, "gear": np.where(engaged, frame.gear_ratio, 0.0),
+                "force": np.where(engaged, features.traction_force_N, 0.0) - drag,
+                "rot_mass": np.nan_to_num(np.where(engaged, coupled, wheels), nan=0.0),
+                "gated": present & (regime == NO_BLOCK)}
+
+    def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
+             features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
+        if features is None:
+            features = FrameFeatures(frame, self.vehicle_)
+        sample = self._samples(frame, features)
+        regime, active = sample["regime"], frame.active
+        in_block = active & (self.regime_ != NO_BLOCK)
+        ends = in_block & ((regime != self.regime_) | (sample["gear"] != self.gear_))
+        updated = self._close_blocks(ends)
+        breaks = active & (regime == NO_BLOCK)
+        self.prev_valid_[breaks] = False
+        self.last_valid_[breaks] = False
+        self._add_sample(frame, sample, active & (regime != NO_BLOCK))
+        full = active & (self.regime_ != NO_BLOCK) & (self.n_ * frame.dt_s >= self.block_s - 1e-9)
+        updated |= self._close_blocks(full)
+        mass, var = self.estimate()
+        return {"mass_kg": mass, "mass_var_kg2": var, "updated": updated, "gated": sample["gated"]}
+
+    def _add_sample(self, frame: Frame, sample: dict[str, np.ndarray], usable: np.ndarray) -> None:
+        """Add the usable slots' sample to their block in progress (starting one where there is none)."""
+        start = usable & (self.regime_ == NO_BLOCK)
+        self.start_s_[start] = frame.t_s
+        self.regime_[start] = sample["regime"][start]
+        self.gear_[start] = sample["gear"][start]
+        self.block_rot_mass_[start] = sample["rot_mass"][start]
+        tau, v = frame.t_s - self.start_s_, frame.wheel_speed_mps
+        for name, term in (("n", 1.0), ("s_t", tau), ("s_tt", tau * tau), ("s_v", v), ("s_tv", tau * v),
+                           ("s_f", sample["force"])):
+            total = getattr(self, f"{name}_")
+            np.copyto(total, total + term, where=usable)
+
+    def _close_blocks(self, slots: np.ndarray) -> np.ndarray:
+        """End the blocks in progress at ``slots``; a long enough block joins the chain. Returns: events counted."""
+        n = self.n_
+        long_enough = slots & (n >= MIN_BLOCK_SAMPLES)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            spread = self.s_tt_ - self.s_t_ * self.s_t_ / n
+            accel = (self.s_tv_ - self.s_t_ * self.s_v_ / n) / spread
+            force = self.s_f_ / n
+            block = {"accel": accel, "accel_var": self.wheel_speed_std_mps**2 / spread,
+                     "force_y": force - self.block_rot_mass_ * accel, "force": force,
+                     "time": self.start_s_ + self.s_t_ / n, "rot_mass": self.block_rot_mass_.copy(),
+                     "valid": np.ones(n.shape, dtype=bool)}
+        counted = self._count_events(long_enough, block)
+        for name in _SUMMARY:
+            prev, last = getattr(self, f"prev_{name}_"), getattr(self, f"last_{name}_")
+            np.copyto(prev, last, where=long_enough)
+            np.copyto(last, block[name], where=long_enough)
+        self._clear_block(slots)
+        return counted
+
+    def _count_events(self, slots: np.ndarray, block: dict[str, np.ndarray]) -> np.ndarray:
+        """Form the events (P, S, Q = ``block``) at ``slots`` and add those that count to A and B."""
+        ready = slots & self.prev_valid_ & self.last_valid_
+        with np.errstate(invalid="ignore", divide="ignore"):
+            share = (self.last_time_ - self.prev_time_) / (block["time"] - self.prev_time_)
+            weights = ((-(1.0 - share), self.prev_accel_, self.prev_accel_var_, self.prev_force_y_, self.prev_force_,
+                        self.prev_rot_mass_),
+                       (1.0, self.last_accel_, self.last_accel_var_, self.last_force_y_, self.last_force_,
+                        self.last_rot_mass_),
+                       (-share, block["accel"], block["accel_var"], block["force_y"], block["force"],
+                        block["rot_mass"]))
+            mass = self.moment_ / self.info_
+            phi = y = force = s_phiphi = s_phiy = var = 0.0
+            for c, accel, accel_var, force_y, block_force, rot_mass in weights:
+                phi = phi + c * accel
+                y = y + c * force_y
+                force = force + c * block_force
+                s_phiphi = s_phiphi + c * c * accel_var
+                s_phiy = s_phiy + c * c * rot_mass * accel_var
+                var = var + c * c * ((mass + rot_mass) ** 2 * accel_var + self.force_std_N**2)
+            z = (y - mass * phi) / np.sqrt(var)
+            psi = np.where(self._supported(mass), np.minimum(1.0, self.huber_k / np.maximum(np.abs(z), 1e-300)), 1.0)
+            weight = psi / var
+            counts = ready & (np.abs(force) >= self.min_force_change_N) & np.isfinite(weight * phi * y)
+        np.copyto(self.info_, self.info_ + weight * (phi * phi - s_phiphi), where=counts)
+        np.copyto(self.moment_, self.moment_ + weight * (phi * y + s_phiy), where=counts)
+        self.events_[counts] += 1.0
+        return counts
+
+    def _supported(self, mass: np.ndarray) -> np.ndarray:
+        """Slots whose events support an estimate: enough of them, A > 0 and √(1/A) ≤ max_relative_std · m̂."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return ((self.events_ >= self.min_events) & (self.info_ > 0)
+                    & (1.0 / np.sqrt(self.info_) <= self.max_relative_std * mass))
+
+    def estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """m̂ = B/A clipped to ``mass_bounds_kg`` and 1/A, kg and kg², NaN where not supported."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mass = self.moment_ / self.info_
+            supported = self._supported(mass)
+            return (np.where(supported, np.clip(mass, *self.mass_bounds_kg), np.nan),
+                    np.where(supported, 1.0 / self.info_, np.nan))
