@@ -71,14 +71,15 @@ from estimators.frame import Frame
 from estimators.mass.supervision import validated_mass_bounds
 from estimators.vehicle_dynamics import rotating_mass
 
-#: Regime of a block: none yet, traction with the clutch closed, a shift.
-NO_BLOCK, ENGAGED, SHIFT = 0, 1, 2
+#: Regime of a sample or block: none (breaks the chain), traction with the clutch closed, a shift, a shift's
+#: opening edge (ends a block, is not used, keeps the chain).
+NO_BLOCK, ENGAGED, SHIFT, SHIFT_EDGE = 0, 1, 2, 3
 #: Fewest samples of a block that gives an acceleration.
 MIN_BLOCK_SAMPLES = 3
-#: Running sums of the block in progress: n, Στ, Στ², Σv, Στv, ΣF (τ = t − t_start).
-_SUMS = ("n", "s_t", "s_tt", "s_v", "s_tv", "s_f")
-#: Summary of a completed block: â, σ_a², y, F̄, t̄, m_rot, valid.
-_SUMMARY = ("accel", "accel_var", "force_y", "force", "time", "rot_mass", "valid")
+#: Running sums of the block in progress: n, Στ, Στ², Σv, Στv, ΣτF, Στ²F (τ = t − t_start).
+_SUMS = ("n", "s_t", "s_tt", "s_v", "s_tv", "s_tf", "s_ttf")
+#: Summary of a completed block: â, σ_a², y, F̄, t̄, m_rot, a shift's block, valid.
+_SUMMARY = ("accel", "accel_var", "force_y", "force", "time", "rot_mass", "shift", "valid")
 
 
 class ShiftMass(Estimator):
@@ -88,6 +89,8 @@ class ShiftMass(Estimator):
     ----------
     block_s : float
         Longest block, s (> 0; a shift of the bench's trucks takes 1 s).
+    shift_edge_s : float
+        The samples of a shift within this time of its start are not used, s (>= 0).
     min_force_change_N : float
         Smallest force change |Σ c_w F̄_w| of an event that counts, N (>= 0).
     wheel_speed_std_mps : float
@@ -125,14 +128,15 @@ class ShiftMass(Estimator):
     outputs = ("mass_kg", "mass_var_kg2", "updated", "gated")
     requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"mass": TORQUE_BALANCE_SIGNALS}
 
-    def __init__(self, block_s: float = 1.0, min_force_change_N: float = 500.0, wheel_speed_std_mps: float = 0.0205,
+    def __init__(self, block_s: float = 1.0, shift_edge_s: float = 0.1, min_snr: float = 3.0, wheel_speed_std_mps: float = 0.0205,
                  force_std_N: float = 200.0, huber_k: float = 2.0, min_events: int = 3,
                  max_relative_std: float = 0.1, max_clutch_slip: float = 0.05, min_speed_mps: float = 2.0,
                  initial_mass_kg: float = 20000.0, initial_mass_std_kg: float = 10000.0,
                  mass_bounds_kg=(2000.0, 80000.0)):
         owner = type(self).__name__
         require(block_s > 0, owner, "block_s", block_s, "a block length > 0 s")
-        require(min_force_change_N >= 0, owner, "min_force_change_N", min_force_change_N, "a force >= 0 N")
+        require(shift_edge_s >= 0, owner, "shift_edge_s", shift_edge_s, "a time >= 0 s")
+        require(min_snr >= 0, owner, "min_snr", min_snr, "a ratio >= 0")
         require(wheel_speed_std_mps > 0, owner, "wheel_speed_std_mps", wheel_speed_std_mps, "a noise > 0 m/s")
         require(force_std_N >= 0, owner, "force_std_N", force_std_N, "a force error >= 0 N")
         require(huber_k > 0, owner, "huber_k", huber_k, "a positive threshold")
@@ -145,7 +149,8 @@ class ShiftMass(Estimator):
         require(initial_mass_std_kg > 0, owner, "initial_mass_std_kg", initial_mass_std_kg, "a positive number")
         self.mass_bounds_kg = validated_mass_bounds(owner, mass_bounds_kg, initial_mass_kg)
         self.block_s = block_s
-        self.min_force_change_N = min_force_change_N
+        self.shift_edge_s = shift_edge_s
+        self.min_snr = min_snr
         self.wheel_speed_std_mps = wheel_speed_std_mps
         self.force_std_N = force_std_N
         self.huber_k = huber_k
@@ -157,17 +162,18 @@ class ShiftMass(Estimator):
         self.initial_mass_std_kg = initial_mass_std_kg
 
     def _allocate(self, n_slots: int) -> None:
-        for name in ("info_", "moment_", "events_", "regime_", "gear_", "start_s_", "block_rot_mass_",
+        for name in ("info_", "moment_", "events_", "shift_samples_", "regime_", "gear_", "start_s_", "block_rot_mass_",
                      *(f"{s}_" for s in _SUMS)):
             setattr(self, name, np.zeros(n_slots))
         for name in _SUMMARY:
             for role in ("prev", "last"):
-                setattr(self, f"{role}_{name}_", np.zeros(n_slots, dtype=bool if name == "valid" else float))
+                setattr(self, f"{role}_{name}_", np.zeros(n_slots, dtype=bool if name in ("shift", "valid") else float))
 
     def reset(self, slots: np.ndarray) -> None:
         self.info_[slots] = 1.0 / self.initial_mass_std_kg**2
         self.moment_[slots] = self.initial_mass_kg / self.initial_mass_std_kg**2
         self.events_[slots] = 0.0
+        self.shift_samples_[slots] = 0.0
         self._clear_block(slots)
         self.prev_valid_[slots] = False
         self.last_valid_[slots] = False
@@ -191,7 +197,8 @@ class ShiftMass(Estimator):
                                     veh.engine_inertia_kgm2, veh.gearbox_inertia_kgm2, veh.wheel_inertia_kgm2)
             wheels = veh.wheel_inertia_kgm2 / (veh.wheel_radius_m * veh.wheel_radius_m)
             drag = veh.drag_force(v)
-        regime = np.where(engaged, ENGAGED, np.where(shift, SHIFT, NO_BLOCK))
+        edge = shift & (self.shift_samples_ * frame.dt_s < self.shift_edge_s - 1e-9)
+        regime = np.where(engaged, ENGAGED, np.where(edge, SHIFT_EDGE, np.where(shift, SHIFT, NO_BLOCK)))
         present = frame.active & np.isfinite(v) & (frame.shifting | np.isfinite(features.traction_force_N))
         return {"regime": regime, "gear": np.where(engaged, frame.gear_ratio, 0.0),
                 "force": np.where(engaged, features.traction_force_N, 0.0) - drag,
@@ -206,13 +213,14 @@ class ShiftMass(Estimator):
         regime, active = sample["regime"], frame.active
         in_block = active & (self.regime_ != NO_BLOCK)
         ends = in_block & ((regime != self.regime_) | (sample["gear"] != self.gear_))
-        updated = self._close_blocks(ends)
+        updated = self._close_blocks(ends, frame.dt_s)
         breaks = active & (regime == NO_BLOCK)
         self.prev_valid_[breaks] = False
         self.last_valid_[breaks] = False
-        self._add_sample(frame, sample, active & (regime != NO_BLOCK))
+        np.copyto(self.shift_samples_, np.where(frame.shifting, self.shift_samples_ + 1.0, 0.0), where=active)
+        self._add_sample(frame, sample, active & ((regime == ENGAGED) | (regime == SHIFT)))
         full = active & (self.regime_ != NO_BLOCK) & (self.n_ * frame.dt_s >= self.block_s - 1e-9)
-        updated |= self._close_blocks(full)
+        updated |= self._close_blocks(full, frame.dt_s)
         mass, var = self.estimate()
         return {"mass_kg": mass, "mass_var_kg2": var, "updated": updated, "gated": sample["gated"]}
 
@@ -224,22 +232,25 @@ class ShiftMass(Estimator):
         self.gear_[start] = sample["gear"][start]
         self.block_rot_mass_[start] = sample["rot_mass"][start]
         tau, v = frame.t_s - self.start_s_, frame.wheel_speed_mps
+        force = sample["force"]
         for name, term in (("n", 1.0), ("s_t", tau), ("s_tt", tau * tau), ("s_v", v), ("s_tv", tau * v),
-                           ("s_f", sample["force"])):
+                           ("s_tf", tau * force), ("s_ttf", tau * tau * force)):
             total = getattr(self, f"{name}_")
             np.copyto(total, total + term, where=usable)
 
-    def _close_blocks(self, slots: np.ndarray) -> np.ndarray:
+    def _close_blocks(self, slots: np.ndarray, dt: float) -> np.ndarray:
         """End the blocks in progress at ``slots``; a long enough block joins the chain. Returns: events counted."""
         n = self.n_
         long_enough = slots & (n >= MIN_BLOCK_SAMPLES)
+        span = n * dt
         with np.errstate(invalid="ignore", divide="ignore"):
             spread = self.s_tt_ - self.s_t_ * self.s_t_ / n
             accel = (self.s_tv_ - self.s_t_ * self.s_v_ / n) / spread
-            force = self.s_f_ / n
+            force = (span * self.s_tf_ - self.s_ttf_) / (span * self.s_t_ - self.s_tt_)
             block = {"accel": accel, "accel_var": self.wheel_speed_std_mps**2 / spread,
                      "force_y": force - self.block_rot_mass_ * accel, "force": force,
-                     "time": self.start_s_ + self.s_t_ / n, "rot_mass": self.block_rot_mass_.copy(),
+                     "time": self.start_s_ + 0.5 * span, "rot_mass": self.block_rot_mass_.copy(),
+                     "shift": self.regime_ == SHIFT,
                      "valid": np.ones(n.shape, dtype=bool)}
         counted = self._count_events(long_enough, block)
         for name in _SUMMARY:
@@ -261,18 +272,20 @@ class ShiftMass(Estimator):
                        (-share, block["accel"], block["accel_var"], block["force_y"], block["force"],
                         block["rot_mass"]))
             mass = self.moment_ / self.info_
-            phi = y = force = s_phiphi = s_phiy = var = 0.0
+            phi = y = expected_phi = s_phiphi = s_phiy = var = 0.0
             for c, accel, accel_var, force_y, block_force, rot_mass in weights:
                 phi = phi + c * accel
                 y = y + c * force_y
-                force = force + c * block_force
+                expected_phi = expected_phi + c * block_force / (mass + rot_mass)
                 s_phiphi = s_phiphi + c * c * accel_var
                 s_phiy = s_phiy + c * c * rot_mass * accel_var
                 var = var + c * c * ((mass + rot_mass) ** 2 * accel_var + self.force_std_N**2)
             z = (y - mass * phi) / np.sqrt(var)
             psi = np.where(self._supported(mass), np.minimum(1.0, self.huber_k / np.maximum(np.abs(z), 1e-300)), 1.0)
             weight = psi / var
-            counts = ready & (np.abs(force) >= self.min_force_change_N) & np.isfinite(weight * phi * y)
+            shift = self.prev_shift_ | self.last_shift_ | block["shift"]
+            counts = (ready & (shift | (np.abs(expected_phi) >= self.min_snr * np.sqrt(s_phiphi)))
+                      & np.isfinite(weight * phi * y))
         np.copyto(self.info_, self.info_ + weight * (phi * phi - s_phiphi), where=counts)
         np.copyto(self.moment_, self.moment_ + weight * (phi * y + s_phiy), where=counts)
         self.events_[counts] += 1.0
