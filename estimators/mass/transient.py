@@ -1,42 +1,41 @@
 r"""Mass from force transients (gear shifts, throttle steps) without an accelerometer, batched over slots.
 
-The body-frame balance of :mod:`estimators.vehicle_dynamics` on a straight road,
+The body-frame balance of :mod:`estimators.vehicle_dynamics` on a straight road, stepped as the plant
+steps it (backward Euler: the forces of sample k act over the speed change v_{k−1} → v_k),
 
 .. math::
 
     (m + m_{rot})\,\dot v = F_t - k v|v| - D(t), \qquad D = m g (f \cos\beta + \sin\beta),
 
-has the slope only in D, which changes with the road, not with the driver.
-Each slot's usable samples are cut into *blocks* of at most ``block_s``
-(a block also ends where the regime changes: a shift starts or ends, or the
-gear changes).  A block of n samples gives, by least squares of the wheel
-speed on time, its acceleration â (variance σ_v² / Σ(t − t̄)²) and, at its
-centroid time t̄, the mean force
+has the slope only in D, which changes with the road, not with the driver.  Each slot's usable samples
+are cut into *blocks* of at most ``block_s``; a block also ends where the regime changes (a shift starts
+or ends, the gear changes).  A block of n samples at τ_j = j Δt gives the least-squares slope of the
+wheel speed on time, â = Σ_j (τ_j − τ̄) v_j / S_ττ with variance σ_v² / S_ττ, which weighs the
+sample accelerations (v_j − v_{j−1})/Δt by ω_j ∝ j (n − j); the force is weighted alike,
 
 .. math::
 
-    y = \overline{F_t - k v|v|} - m_{rot}\,\hat a, \qquad\text{so that}\qquad m\,\hat a = y - D(\bar t),
+    \tilde F = \frac{\sum_j \tau_j (T - \tau_j) F'_j}{\sum_j \tau_j (T - \tau_j)}, \quad T = n \Delta t,
+    \quad F' = F_t - k v|v|, \qquad y = \tilde F - m_{rot} \hat a = m \hat a + \tilde D ,
 
-with F_t = T i_g i_0 η / r_e while the clutch is closed, F_t = 0 while a shift
-interrupts traction, and m_rot = m_rot(i_g) of
-:func:`~estimators.vehicle_dynamics.rotating_mass` (the engine side only while
-the clutch is closed).  Three consecutive blocks P, S, Q of an unbroken chain
-(no brake, no slow or missing sample between them) form an *event*: D is
-interpolated linearly between the centroids of P and Q, λ = (t̄_S − t̄_P)/(t̄_Q − t̄_P),
-so that with the weights c = (−(1 − λ), 1, −λ)
+with F_t = T i_g i_0 η / r_e while the clutch is closed, F_t = 0 while a shift interrupts traction, and
+m_rot = m_rot(i_g) of :func:`~estimators.vehicle_dynamics.rotating_mass` (the engine side only while the
+clutch is closed); D̃ is D at the block's centre t̄ = t_0 + T/2 up to its curvature.  Three consecutive
+blocks P, S, Q of an unbroken chain (no brake, no slow, slipping or missing sample between them) form an
+*event*: D is interpolated linearly between the centres of P and Q, λ = (t̄_S − t̄_P)/(t̄_Q − t̄_P), so
+that with c = (−(1 − λ), 1, −λ)
 
 .. math::
 
-    \varphi = \textstyle\sum_w c_w \hat a_w, \qquad y = \textstyle\sum_w c_w y_w, \qquad y = m \varphi + e
+    \varphi = \textstyle\sum_w c_w \hat a_w, \qquad y = \textstyle\sum_w c_w y_w, \qquad y = m \varphi + e ,
 
-with the slope, rolling resistance and any linear drift of them cancelled
-(the differences of Fathy, Kang & Stein 2008; the shift idea of Bae, Ryu &
-Gerdes 2001 and Lingman & Schmidtbauer 2002).  An event counts when its force
-change |Σ c_w F̄_w| reaches ``min_force_change_N``.  The events are combined by
-bias-compensated weighted least squares: with the residual variance
-:math:`v = \sum c_w^2 [(\hat m + m_{rot,w})^2 \sigma_{a,w}^2 + \sigma_F^2]`,
-a Huber weight ψ = min(1, k/|z|) of the standardised residual z = (y − m̂ φ)/√v
-(once the estimate is reported) and w = ψ / v,
+the slope, the rolling resistance and any linear drift of them cancelled (the differencing of Fathy, Kang
+& Stein 2008; shifts as the mass information of a truck: Bae, Ryu & Gerdes 2001, Lingman & Schmidtbauer
+2002).  An event counts when the acceleration change the forces imply, |Σ c_w F̃_w / (m̂ + m_rot,w)|,
+is at least ``min_snr`` standard deviations √s_φφ of its noise (chosen on the forces, not on the noisy φ).
+Counted events are combined by bias-compensated weighted least squares: with the residual variance
+:math:`v = \sum c_w^2 [(\hat m + m_{rot,w})^2 \sigma_{a,w}^2 + \sigma_F^2]`, a Huber weight
+ψ = min(1, k/|z|) of z = (y − m̂ φ)/√v (once the estimate is reported) and w = ψ / v,
 
 .. math::
 
@@ -45,17 +44,16 @@ a Huber weight ψ = min(1, k/|z|) of the standardised residual z = (y − m̂ φ
     \hat m = B / A, \quad \operatorname{var}\hat m = 1 / A,
 
 where :math:`s_{\varphi\varphi} = \sum c_w^2 \sigma_{a,w}^2` and
-:math:`s_{\varphi y} = \sum c_w^2 m_{rot,w} \sigma_{a,w}^2` remove the
-errors-in-variables bias of the noisy accelerations (E[φ̂²] = φ² + s_φφ,
-E[φ̂ ŷ] = m φ² − s_φy).  Consecutive events share blocks, so 1/A understates
-the variance somewhat.  The estimate is reported (else NaN) once at least
-``min_events`` events counted and √(1/A) ≤ ``max_relative_std`` · m̂.
+:math:`s_{\varphi y} = \sum c_w^2 m_{rot,w} \sigma_{a,w}^2` remove the errors-in-variables bias of the
+noisy accelerations (E[φ̂²] = φ² + s_φφ, E[φ̂ ŷ] = m φ² − s_φy).  Consecutive events share blocks, so
+1/A understates the variance.  The estimate is reported (else NaN) once ``min_events`` events counted and
+√(1/A) ≤ ``max_relative_std`` · m̂.
 
-Assumptions: a straight road (no turning terms); the clutch is closed when the
-engine speed is within ``max_clutch_slip`` of the speed the wheels and the
-gear impose (assumed closed without an engine speed); missing rotating
-inertias count as 0; the accelerations' noise is the wheel speed's white
-noise ``wheel_speed_std_mps``; ``force_std_N`` is the error of a block's mean force.
+Assumptions: a straight road (no turning terms); the samples of a shift within ``shift_edge_s`` of its
+start are left out (the torque ramps down and the clutch opens); the clutch is closed when the engine
+speed is within ``max_clutch_slip`` of the speed the wheels and the gear impose (closed without an engine
+speed); missing rotating inertias count as 0; the wheel speed's noise is white, ``wheel_speed_std_mps``;
+``force_std_N`` is the error of a block's force.
 """
 
 from __future__ import annotations
@@ -78,8 +76,8 @@ NO_BLOCK, ENGAGED, SHIFT, SHIFT_EDGE = 0, 1, 2, 3
 MIN_BLOCK_SAMPLES = 3
 #: Running sums of the block in progress: n, Στ, Στ², Σv, Στv, ΣτF, Στ²F (τ = t − t_start).
 _SUMS = ("n", "s_t", "s_tt", "s_v", "s_tv", "s_tf", "s_ttf")
-#: Summary of a completed block: â, σ_a², y, F̄, t̄, m_rot, a shift's block, valid.
-_SUMMARY = ("accel", "accel_var", "force_y", "force", "time", "rot_mass", "shift", "valid")
+#: Summary of a completed block: â, σ_a², y, F̃, t̄, m_rot, valid.
+_SUMMARY = ("accel", "accel_var", "force_y", "force", "time", "rot_mass", "valid")
 
 
 class ShiftMass(Estimator):
@@ -91,8 +89,8 @@ class ShiftMass(Estimator):
         Longest block, s (> 0; a shift of the bench's trucks takes 1 s).
     shift_edge_s : float
         The samples of a shift within this time of its start are not used, s (>= 0).
-    min_force_change_N : float
-        Smallest force change |Σ c_w F̄_w| of an event that counts, N (>= 0).
+    min_snr : float
+        Smallest ratio of the implied acceleration change to its noise of an event that counts (>= 0).
     wheel_speed_std_mps : float
         White noise σ_v of the wheel speed, m/s (> 0).
     force_std_N : float
@@ -116,10 +114,12 @@ class ShiftMass(Estimator):
         A (1/kg²) and B (1/kg) of the module docstring.
     events_ : ndarray (N,)
         Events counted.
+    shift_samples_ : ndarray (N,)
+        Samples since the shift in progress started (0: none).
     regime_, gear_ : ndarray (N,)
         Regime and gear ratio of the block in progress.
-    n_, s_t_, s_tt_, s_v_, s_tv_, s_f_, start_s_, block_rot_mass_ : ndarray (N,)
-        Its running sums, start time (s) and m_rot (kg).
+    n_, s_t_, s_tt_, s_v_, s_tv_, s_tf_, s_ttf_, start_s_, block_rot_mass_ : ndarray (N,)
+        Its running sums (:data:`_SUMS`), start time (s) and m_rot (kg).
     prev_*_, last_*_ : ndarray (N,)
         Summaries of the two last completed blocks of the chain (P and S).
     """
@@ -128,8 +128,9 @@ class ShiftMass(Estimator):
     outputs = ("mass_kg", "mass_var_kg2", "updated", "gated")
     requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"mass": TORQUE_BALANCE_SIGNALS}
 
-    def __init__(self, block_s: float = 1.0, shift_edge_s: float = 0.1, min_snr: float = 3.0, wheel_speed_std_mps: float = 0.0205,
-                 force_std_N: float = 200.0, huber_k: float = 2.0, min_events: int = 3,
+    def __init__(self, block_s: float = 1.5, shift_edge_s: float = 0.1, min_snr: float = 1.0,
+                 wheel_speed_std_mps: float = 0.0205, force_std_N: float = 200.0, huber_k: float = 2.0,
+                 min_events: int = 3,
                  max_relative_std: float = 0.1, max_clutch_slip: float = 0.05, min_speed_mps: float = 2.0,
                  initial_mass_kg: float = 20000.0, initial_mass_std_kg: float = 10000.0,
                  mass_bounds_kg=(2000.0, 80000.0)):
@@ -167,7 +168,7 @@ class ShiftMass(Estimator):
             setattr(self, name, np.zeros(n_slots))
         for name in _SUMMARY:
             for role in ("prev", "last"):
-                setattr(self, f"{role}_{name}_", np.zeros(n_slots, dtype=bool if name in ("shift", "valid") else float))
+                setattr(self, f"{role}_{name}_", np.zeros(n_slots, dtype=bool if name == "valid" else float))
 
     def reset(self, slots: np.ndarray) -> None:
         self.info_[slots] = 1.0 / self.initial_mass_std_kg**2
@@ -250,7 +251,6 @@ class ShiftMass(Estimator):
             block = {"accel": accel, "accel_var": self.wheel_speed_std_mps**2 / spread,
                      "force_y": force - self.block_rot_mass_ * accel, "force": force,
                      "time": self.start_s_ + 0.5 * span, "rot_mass": self.block_rot_mass_.copy(),
-                     "shift": self.regime_ == SHIFT,
                      "valid": np.ones(n.shape, dtype=bool)}
         counted = self._count_events(long_enough, block)
         for name in _SUMMARY:
@@ -283,8 +283,7 @@ class ShiftMass(Estimator):
             z = (y - mass * phi) / np.sqrt(var)
             psi = np.where(self._supported(mass), np.minimum(1.0, self.huber_k / np.maximum(np.abs(z), 1e-300)), 1.0)
             weight = psi / var
-            shift = self.prev_shift_ | self.last_shift_ | block["shift"]
-            counts = (ready & (shift | (np.abs(expected_phi) >= self.min_snr * np.sqrt(s_phiphi)))
+            counts = (ready & (np.abs(expected_phi) >= self.min_snr * np.sqrt(s_phiphi))
                       & np.isfinite(weight * phi * y))
         np.copyto(self.info_, self.info_ + weight * (phi * phi - s_phiphi), where=counts)
         np.copyto(self.moment_, self.moment_ + weight * (phi * y + s_phiy), where=counts)

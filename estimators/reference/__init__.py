@@ -5,6 +5,7 @@
 :mod:`~estimators.reference.joint_twin`: per-truck filterpy reference of ``JointEKF``
 :mod:`~estimators.reference.rls_loop`: scalar per-truck loops of the mass regressions
 :mod:`~estimators.reference.robust_loop`: scalar per-truck loop of ``ScaledMFFRLS``
+:mod:`~estimators.reference.transient_loop`: scalar per-truck loop of ``ShiftMass``
 """
 
 from estimators.reference.excitation_loop import ScalarExcitedMFFRLS
@@ -12,8 +13,9 @@ from estimators.reference.filterpy_twins import IMMTwin, SlopeTwin
 from estimators.reference.joint_twin import JointTwin
 from estimators.reference.rls_loop import ScalarMFFRLS, ScalarMFFRLSOffset, ScalarRLSMultipleForgetting
 from estimators.reference.robust_loop import ScalarScaledMFFRLS
+from estimators.reference.transient_loop import ScalarShiftMass
 
 __all__ = [
     "IMMTwin", "JointTwin", "ScalarExcitedMFFRLS", "ScalarMFFRLS", "ScalarMFFRLSOffset", "ScalarRLSMultipleForgetting",
-    "ScalarScaledMFFRLS", "SlopeTwin",
+    "ScalarScaledMFFRLS", "ScalarShiftMass", "SlopeTwin",
 ]

@@ -112,6 +112,11 @@ def broken(plugin_package, tmp_path_factory):
         yield importlib.import_module("conformance_broken.broken")
 
 
+#: Hyperparameters that describe the check's log (estimators.synthetic.coupled_log: wheel speed noise 0.003 m/s,
+#: torque noise 1 %, no shifts) to a kind whose defaults describe the bench's sensors.
+CHECK_LOG_SENSORS = {"shift_mass": {"wheel_speed_std_mps": 0.003, "force_std_N": 20.0}}
+
+
 def _variants():
     slope_kinds = set(PRESETS["tuned"])
     cases = [VariantSpec(kind, kind) for kind in REGISTRY]
@@ -121,7 +126,8 @@ def _variants():
 @pytest.mark.parametrize("variant", _variants(), ids=lambda v: v.name)
 def test_every_built_in_estimator_passes_every_check(variant):
     cls = REGISTRY[variant.kind][0]
-    assert check_estimator(cls, {**REGISTRY[variant.kind][1], **variant.resolved_params()}) == list(CHECKS)
+    params = {**REGISTRY[variant.kind][1], **CHECK_LOG_SENSORS.get(variant.kind, {}), **variant.resolved_params()}
+    assert check_estimator(cls, params) == list(CHECKS)
 
 
 def test_every_check_has_a_broken_estimator_that_fails_it():
