@@ -141,7 +141,7 @@ class ShiftMass(Estimator):
         require(wheel_speed_std_mps > 0, owner, "wheel_speed_std_mps", wheel_speed_std_mps, "a noise > 0 m/s")
         require(force_std_N >= 0, owner, "force_std_N", force_std_N, "a force error >= 0 N")
         require(huber_k > 0, owner, "huber_k", huber_k, "a positive threshold")
-        require(min_events >= 1 and float(min_events) == int(min_events), owner, "min_events", min_events,
+        require(min_events >= 1 and float(min_events).is_integer(), owner, "min_events", min_events,
                 "a whole number >= 1")
         require(max_relative_std > 0, owner, "max_relative_std", max_relative_std, "a positive fraction")
         require(max_clutch_slip > 0, owner, "max_clutch_slip", max_clutch_slip, "a positive fraction")
