@@ -83,8 +83,10 @@ def test_traction_force_instead_of_torque_gives_the_same_estimates(run_dir, expo
     force = log["engine_torque_nm"] * log["gear_ratio"] * vehicle["final_drive"] * vehicle["driveline_efficiency"] \
         / vehicle["wheel_radius_m"]
     with_force = log.drop(columns=["engine_torque_nm", "gear_ratio"]).assign(traction_force_n=force)
-    # the joint EKFs use the gear-dependent rotating inertia, which a log of the force alone does not give
-    joint = [c for c in _estimate(log, vehicle_path, tmp_path / "t").estimates.columns if c.startswith("joint_ekf")]
+    # the joint EKFs and shift_mass use the gear-dependent rotating inertia (shift_mass also the gear-imposed engine
+    # speed of its clutch check), which a log of the force alone does not give
+    joint = [c for c in _estimate(log, vehicle_path, tmp_path / "t").estimates.columns
+             if c.startswith(("joint_ekf", "shift_mass"))]
     assert joint
     by_torque = _estimate(log, vehicle_path, tmp_path / "t").estimates.drop(columns=joint)
     by_force = _estimate(with_force, vehicle_path, tmp_path / "f", name="log.parquet").estimates.drop(columns=joint)
