@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from estimators.vehicle_dynamics import aero_drag, rotating_mass, tractive_force
+from estimators.vehicle_dynamics import aero_drag, rotating_mass
 
 
 class ScalarShiftMass:
@@ -35,8 +35,8 @@ class ScalarShiftMass:
             wheels = veh["wheel_inertia_kgm2"] / veh["wheel_radius_m"] ** 2
             return regime, 0.0, -drag, 0.0 if math.isnan(wheels) else wheels
         gear = frame.gear_ratio[i]
-        force = tractive_force(frame.engine_torque_Nm[i], gear, veh["final_drive"], veh["driveline_efficiency"],
-                               veh["wheel_radius_m"])
+        torque = frame.engine_torque_Nm[i]
+        force = torque * gear * veh["final_drive"] * veh["driveline_efficiency"] / veh["wheel_radius_m"]
         if not math.isfinite(force):
             return None, 0.0, 0.0, 0.0
         wheel_rpm = v / veh["wheel_radius_m"] * gear * veh["final_drive"] * 60.0 / (2.0 * math.pi)
