@@ -1,11 +1,12 @@
 """The computations behind the metrics of :mod:`analysis.metrics.registry`: per-sample errors → one value per group.
 
 A group is a set of samples (a truck, a truck in one driving condition, an
-edge, a whole log); ``by`` lists the grouping keys as for
-:meth:`pandas.DataFrame.groupby`.  Every function takes the errors e_k of
-one or more columns (one per estimator variant and quantity) and leaves a
-NaN error out; :func:`finite` turns a non-finite error (no estimate yet, an
-estimate that diverged to ±inf) into NaN first, so it counts in no metric.
+edge, a whole log); ``groups`` numbers every sample's group
+(:class:`analysis.metrics.group_means.Groups`, shared by every metric of the
+same grouping).  Every function takes the errors e_k of one or more columns
+(one per estimator variant and quantity) and leaves a NaN error out;
+:func:`finite` turns a non-finite error (no estimate yet, an estimate that
+diverged to ±inf) into NaN first, so it counts in no metric.
 
 The moment metrics (a mean of a per-sample term) are summed per group in row
 order by :meth:`analysis.metrics.registry.Metric.per_group`.
@@ -15,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+
+from analysis.metrics.group_means import Groups
 
 #: Quantile of |e| behind ``p95_abs_error`` (linear interpolation between order statistics).
 P95_QUANTILE = 0.95
@@ -35,27 +38,27 @@ def identity(values: pd.DataFrame) -> pd.DataFrame:
     return values
 
 
-def p95_abs(errors: pd.DataFrame, by: list) -> pd.DataFrame:
+def p95_abs(errors: pd.DataFrame, groups: Groups) -> pd.DataFrame:
     """P95 of |e| per group (:data:`P95_QUANTILE`, linear interpolation)."""
-    return errors.abs().groupby(by, observed=True).quantile(P95_QUANTILE)
+    return groups.quantiles(errors.abs(), P95_QUANTILE)
 
 
-def max_abs(errors: pd.DataFrame, by: list) -> pd.DataFrame:
+def max_abs(errors: pd.DataFrame, groups: Groups) -> pd.DataFrame:
     """max |e| per group."""
-    return errors.abs().groupby(by, observed=True).max()
+    return groups.maxima(errors.abs())
 
 
-def last(errors: pd.DataFrame, by: list) -> pd.DataFrame:
+def last(errors: pd.DataFrame, groups: Groups) -> pd.DataFrame:
     """The error of the group's last sample (in row order) that has one."""
-    return errors.groupby(by, observed=True).last()
+    return groups.lasts(errors)
 
 
-def count(errors: pd.DataFrame, by: list) -> pd.DataFrame:
+def count(errors: pd.DataFrame, groups: Groups) -> pd.DataFrame:
     """n per group: the samples with an error."""
-    return errors.groupby(by, observed=True).count()
+    return groups.counts(errors)
 
 
-def settling_times(t_s: np.ndarray, truck_ids: np.ndarray, rel_error: np.ndarray, tolerance: float) -> pd.Series:
+def settling_times(t_s: np.ndarray, truck_ids, rel_error: np.ndarray, tolerance: float) -> pd.Series:
     """Per truck: the time from its first recorded sample until |relative error| enters the band for good.
 
     With the truck's recorded samples k at times t_k (in any order), the
@@ -70,7 +73,8 @@ def settling_times(t_s: np.ndarray, truck_ids: np.ndarray, rel_error: np.ndarray
     Parameters
     ----------
     t_s, truck_ids, rel_error : array
-        Sample times (s), truck ids and relative errors (x̂ − x)/x, one per sample.
+        Sample times (s), truck ids (or their :class:`analysis.metrics.group_means.Groups`) and relative
+        errors (x̂ − x)/x, one per sample.
     tolerance : float
         Half-width of the band (0.05 = ±5 %).
 
@@ -79,11 +83,23 @@ def settling_times(t_s: np.ndarray, truck_ids: np.ndarray, rel_error: np.ndarray
     Series
         t_conv in seconds, indexed by truck id.
     """
+    trucks = truck_ids if isinstance(truck_ids, Groups) else Groups([truck_ids])
     t = np.asarray(t_s, dtype=float)
     inside = np.abs(np.asarray(rel_error, dtype=float)) <= tolerance
-    last_outside = pd.Series(np.where(inside, -np.inf, t)).groupby(truck_ids, observed=True).transform("max")
-    after = pd.Series(np.where(t > last_outside.to_numpy(), t, np.nan))
-    return after.groupby(truck_ids, observed=True).min() - pd.Series(t).groupby(truck_ids, observed=True).min()
+    last_outside = _per_row(trucks, trucks.maxima(np.where(inside, -np.inf, t)))
+    after = np.where(t > last_outside, t, np.nan)
+    return pd.Series(_minima(trucks, after) - _minima(trucks, t), index=trucks.index)
+
+
+def _per_row(groups: Groups, table: pd.DataFrame) -> np.ndarray:
+    """The one-column ``table`` of per-group values, taken at every row's group (NaN for a row without one)."""
+    values = table.to_numpy()[:, 0]
+    return np.where(groups.ids >= 0, values[np.maximum(groups.ids, 0)], np.nan)
+
+
+def _minima(groups: Groups, values: np.ndarray) -> np.ndarray:
+    """min per group of per-row ``values`` (NaN left out), as −max(−x)."""
+    return -groups.maxima(-values).to_numpy()[:, 0]
 
 
 def settled(tolerance: float):
@@ -95,14 +111,19 @@ def settled(tolerance: float):
 
 
 def converged(t_s: np.ndarray, truck_ids, rel_error: np.ndarray, scored: np.ndarray, scoring: dict) -> pd.Series:
-    """Per truck: |relative error| ≤ tolerance at every scored sample of its last W seconds.
+    """Per truck with scored samples: |relative error| ≤ tolerance at every scored sample of its last W seconds.
 
     Over the scored samples k (``scored``) of a truck with last time t_last,
     the window is t_k ≥ t_last − W (W = ``scoring["converged_window_s"]``,
     tolerance ``scoring["converged_tolerance"]``); a NaN error counts as outside.
+    ``truck_ids`` may be their :class:`analysis.metrics.group_means.Groups`.
     """
-    t, ids, rel = np.asarray(t_s, dtype=float)[scored], truck_ids[scored], np.asarray(rel_error)[scored]
-    last_t = pd.Series(t).groupby(ids, observed=True).transform("max").to_numpy()
-    in_window = t >= last_t - scoring["converged_window_s"]
-    ok = pd.Series(np.abs(rel) <= scoring["converged_tolerance"])[in_window]
-    return ok.groupby(ids[in_window], observed=True).all()
+    trucks = truck_ids if isinstance(truck_ids, Groups) else Groups([truck_ids])
+    t = np.asarray(t_s, dtype=float)
+    last_t = _per_row(trucks, trucks.maxima(np.where(scored, t, np.nan)))
+    in_window = scored & (t >= last_t - scoring["converged_window_s"])
+    outside = in_window & ~(np.abs(np.asarray(rel_error)) <= scoring["converged_tolerance"])
+    windowed = trucks.ids >= 0
+    n_window = np.bincount(trucks.ids[windowed & in_window], minlength=trucks.size)
+    n_outside = np.bincount(trucks.ids[windowed & outside], minlength=trucks.size)
+    return pd.Series(n_outside == 0, index=trucks.index)[n_window > 0]

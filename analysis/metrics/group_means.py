@@ -13,6 +13,11 @@ which involves only the group's own rows: reading a run in truck groups
 
 The group of every row comes from :func:`group_ids` (the keys' codes, O(rows)),
 not from ``GroupBy.ngroup``, which ranks the codes of categorical keys by sorting.
+:class:`Groups` numbers the rows once and reduces any number of columns with
+those numbers: counts, sums and means (:func:`numpy.bincount`, row order),
+maxima, the last value in row order and pandas' linear quantile, each the
+same bits as the pandas group-by it replaces (``groupby(by, observed=True,
+sort=True)`` followed by ``count``, ``mean``, ``max``, ``last``, ``quantile``).
 """
 
 from __future__ import annotations
@@ -68,16 +73,162 @@ def group_ids(by: list) -> tuple[np.ndarray, pd.Index]:
     return ids, pd.MultiIndex.from_arrays(levels, names=names)
 
 
-def grouped_means(values: pd.DataFrame, by: list) -> pd.DataFrame:
+class Groups:
+    """The groups of ``by`` (:func:`group_ids`), numbered once and reduced column by column.
+
+    Every reduction takes per-row values (a DataFrame, or a 2-D array of rows ×
+    columns; NaN values are left out, rows with a NaN key too) and returns one
+    row per observed group in sorted order (:attr:`index`) and one column per
+    value column.
+
+    Parameters
+    ----------
+    by : list
+        Grouping keys of equal length: Series, arrays or pandas Categoricals.
+
+    Attributes
+    ----------
+    ids : ndarray of int64
+        Per row, its group's number (−1: a NaN key).
+    index : Index
+        The groups, as ``groupby(by, observed=True, sort=True).size().index``.
+    """
+
+    def __init__(self, by: list) -> None:
+        self.ids, self.index = group_ids(by)
+        self.size = len(self.index)
+        self._sorted = None
+
+    def _rows_by_group(self) -> tuple[np.ndarray, np.ndarray]:
+        """The rows with a group, stably sorted by group (row order within a group); each group's first position
+        in that order (groups without rows included: they start where the next one does)."""
+        if self._sorted is None:
+            rows = np.flatnonzero(self.ids >= 0)
+            rows = rows[np.argsort(self.ids[rows], kind="stable")]
+            starts = np.searchsorted(self.ids[rows], np.arange(self.size))
+            self._sorted = rows, starts
+        return self._sorted
+
+    def _frame(self, values, table: np.ndarray) -> pd.DataFrame:
+        columns = values.columns if isinstance(values, pd.DataFrame) else None
+        return pd.DataFrame(table, index=self.index, columns=columns)
+
+    def _valid_ids(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """The group numbers of the rows with a group, and the mask of those rows (None: every row has one)."""
+        if self.ids.size and self.ids.min() < 0:
+            keyed = self.ids >= 0
+            return self.ids[keyed], keyed
+        return self.ids, None
+
+    def counts(self, values) -> pd.DataFrame:
+        """n_g per column: the rows of the group with a value (int64), as ``count``."""
+        x = _matrix(values)
+        ids, keyed = self._valid_ids()
+        table = np.empty((self.size, x.shape[1]), dtype=np.int64)
+        for j in range(x.shape[1]):
+            column = x[:, j] if keyed is None else x[keyed, j]
+            table[:, j] = np.bincount(ids, weights=~np.isnan(column), minlength=self.size)
+        return self._frame(values, table)
+
+    def means(self, values) -> pd.DataFrame:
+        """x̄_g = Σ_{k ∈ g} x_k / n_g per column, summed in row order (module docstring); NaN where n_g = 0.
+
+        A NaN value adds 0 to its group's sum (x + 0 = x exactly; the sum starts at +0) and 0 to its count.
+        """
+        x = _matrix(values)
+        ids, keyed = self._valid_ids()
+        table = np.empty((self.size, x.shape[1]))
+        for j in range(x.shape[1]):
+            column = x[:, j] if keyed is None else x[keyed, j]
+            missing = np.isnan(column)
+            count = np.bincount(ids, weights=~missing, minlength=self.size)
+            total = np.bincount(ids, weights=np.where(missing, 0.0, column), minlength=self.size)
+            table[:, j] = np.where(count > 0, total / np.maximum(count, 1), np.nan)
+        return self._frame(values, table)
+
+    def maxima(self, values) -> pd.DataFrame:
+        """max_{k ∈ g} x_k per column, as ``max``; NaN where n_g = 0."""
+        x = _matrix(values)
+        rows, starts = self._rows_by_group()
+        table = np.full((self.size, x.shape[1]), np.nan)
+        filled = np.diff(np.r_[starts, rows.size]) > 0
+        for j in range(x.shape[1]):
+            column = x[rows, j]
+            present = ~np.isnan(column)
+            if column.size:
+                largest = np.maximum.reduceat(np.where(present, column, -np.inf), starts[filled])
+                seen = np.maximum.reduceat(present, starts[filled])
+                table[filled, j] = np.where(seen, largest, np.nan)
+        return self._frame(values, table)
+
+    def lasts(self, values) -> pd.DataFrame:
+        """The value of the group's last row (in row order) that has one, per column, as ``last``; NaN where
+        n_g = 0."""
+        x = _matrix(values)
+        rows, starts = self._rows_by_group()
+        table = np.full((self.size, x.shape[1]), np.nan)
+        filled = np.diff(np.r_[starts, rows.size]) > 0
+        for j in range(x.shape[1]):
+            column = x[rows, j]
+            if column.size:
+                position = np.where(~np.isnan(column), np.arange(column.size), -1)
+                last = np.maximum.reduceat(position, starts[filled])
+                table[filled, j] = np.where(last >= 0, column[np.maximum(last, 0)], np.nan)
+        return self._frame(values, table)
+
+    def quantiles(self, values, q: float) -> pd.DataFrame:
+        """The q-quantile per group and column with pandas' linear interpolation, as ``quantile(q)``.
+
+        Of the group's n values sorted, x₍₀₎ ≤ … ≤ x₍ₙ₋₁₎, with h = q·(n − 1),
+        i = ⌊h⌋ and f = h mod 1: x₍ᵢ₎ when f = 0, else x₍ᵢ₎ + (x₍ᵢ₊₁₎ − x₍ᵢ₎)·f;
+        NaN where n = 0.
+        """
+        x = _matrix(values)
+        rows, starts = self._rows_by_group()
+        groups = self.ids[rows]
+        table = np.full((self.size, x.shape[1]), np.nan)
+        for j in range(x.shape[1]):
+            ordered = _sorted_within(groups, x[rows, j])
+            n = np.bincount(groups, weights=~np.isnan(x[rows, j]), minlength=self.size).astype(np.int64)
+            filled = n > 0
+            h = q * (n[filled] - 1).astype(float)
+            i = h.astype(np.int64)
+            f = h % 1
+            low = ordered[starts[filled] + i]
+            high = ordered[starts[filled] + np.where(f == 0.0, i, i + 1)]
+            table[filled, j] = np.where(f == 0.0, low, low + (high - low) * f)
+        return self._frame(values, table)
+
+
+def _sorted_within(groups: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` of rows sorted by group (``groups`` non-decreasing) sorted within each group, NaN last.
+
+    One sort of the values gives each row its rank r (NaN ranked last); one
+    integer sort of g·n + r then orders the rows by group and rank.
+    """
+    n = values.size
+    by_value = np.argsort(values)
+    rank = np.empty(n, dtype=np.int64)
+    rank[by_value] = np.arange(n)
+    return values[by_value][np.sort(groups * n + rank) % max(n, 1)]
+
+
+def _matrix(values) -> np.ndarray:
+    """Per-row values as a 2-D float array (rows × columns)."""
+    x = values.to_numpy(dtype=float) if isinstance(values, (pd.DataFrame, pd.Series)) else np.asarray(values, float)
+    return x if x.ndim == 2 else x.reshape(len(x), 1)
+
+
+def grouped_means(values: pd.DataFrame, by) -> pd.DataFrame:
     """``values.groupby(by, observed=True, sort=True).mean()``, each group summed on its own in row order.
 
     Parameters
     ----------
     values : DataFrame
         Numeric columns (any column index, a MultiIndex too).
-    by : list
+    by : list or Groups
         Grouping keys, as for :meth:`pandas.DataFrame.groupby` (columns of
-        ``values`` are not looked up: pass arrays or Series).
+        ``values`` are not looked up: pass arrays or Series), or their :class:`Groups`.
 
     Returns
     -------
@@ -85,13 +236,9 @@ def grouped_means(values: pd.DataFrame, by: list) -> pd.DataFrame:
         One row per observed group, in sorted order, the columns of
         ``values``; NaN where a group has no non-NaN value.
     """
-    ids, index = group_ids(by)
-    n_groups = len(index)
-    means = np.empty((n_groups, values.shape[1]))
-    for j in range(values.shape[1]):
-        x = values.iloc[:, j].to_numpy(dtype=float)
-        present = ~np.isnan(x) & (ids >= 0)
-        count = np.bincount(ids[present], minlength=n_groups)
-        total = np.bincount(ids[present], weights=x[present], minlength=n_groups)
-        means[:, j] = np.where(count > 0, total / np.maximum(count, 1), np.nan)
-    return pd.DataFrame(means, index=index, columns=values.columns)
+    return as_groups(by).means(values)
+
+
+def as_groups(by) -> Groups:
+    """``by`` if it is a :class:`Groups`, else the :class:`Groups` of the keys ``by``."""
+    return by if isinstance(by, Groups) else Groups(by)

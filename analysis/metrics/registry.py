@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.metrics import errors
-from analysis.metrics.group_means import grouped_means
+from analysis.metrics.group_means import Groups, as_groups
 
 #: ``unit`` of a metric in the unit of the error (kg or deg; % of the true mass for mass on the relative scale).
 ERROR_UNIT = "error"
@@ -72,7 +72,8 @@ class Metric:
         per-sample errors (or 0/1 flags), whose sums of the term merge
         across groups.
     reduce : callable, optional
-        An order statistic or a count: (errors, by) → one value per group and column.
+        An order statistic or a count: (errors, groups) → one value per group and column
+        (``groups``: :class:`analysis.metrics.group_means.Groups`).
     over_time : callable, optional
         (t_s, truck_ids, rel_error, scored, scoring) → one value per truck,
         from the relative mass error (x̂ − x)/x at every recorded sample, the
@@ -115,16 +116,18 @@ class Metric:
         """An error metric that merges across groups through its sufficient statistics (n, Σ term)."""
         return self.term is not None and self.flag is None
 
-    def per_group(self, values: pd.DataFrame, by: list) -> pd.DataFrame:
-        """One value per group (``by``, sorted) and column of per-sample ``values`` (NaN values left out).
+    def per_group(self, values: pd.DataFrame, by: list | Groups) -> pd.DataFrame:
+        """One value per group (``by``, sorted; keys or their :class:`analysis.metrics.group_means.Groups`) and
+        column of per-sample ``values`` (NaN values left out).
 
         A moment metric sums each group in row order
-        (:func:`analysis.metrics.group_means.grouped_means`); an order
+        (:meth:`analysis.metrics.group_means.Groups.means`); an order
         statistic or a count is its ``reduce``.
         """
+        groups = as_groups(by)
         if self.term is not None:
-            return self.finish(grouped_means(self.term(values), by))
-        return self.reduce(values, by)
+            return self.finish(groups.means(self.term(values)))
+        return self.reduce(values, groups)
 
     @property
     def commands(self) -> tuple[str, ...]:
@@ -238,7 +241,7 @@ def check_metric(name: str, command: str, source: object = None) -> Metric:
     raise ValueError(f"{where}unknown metric {name!r} for {command}{elsewhere}; available: {', '.join(offered)}")
 
 
-def group_metrics(errors_table: pd.DataFrame, by: list, names) -> pd.DataFrame:
+def group_metrics(errors_table: pd.DataFrame, by: list | Groups, names) -> pd.DataFrame:
     """The metrics ``names`` of every column of per-sample ``errors_table``, per group.
 
     Parameters
@@ -246,8 +249,9 @@ def group_metrics(errors_table: pd.DataFrame, by: list, names) -> pd.DataFrame:
     errors_table : DataFrame
         One column per (variant, quantity) (any column index), one row per
         sample; non-finite values count in no metric (:func:`analysis.metrics.errors.finite`).
-    by : list
-        Grouping keys (arrays or Series aligned with the rows).
+    by : list or Groups
+        Grouping keys (arrays or Series aligned with the rows), or their
+        :class:`analysis.metrics.group_means.Groups` (numbered once for every metric).
     names : sequence of str
         Metrics computed from per-sample errors (:attr:`Metric.of_errors`).
 
@@ -256,8 +260,8 @@ def group_metrics(errors_table: pd.DataFrame, by: list, names) -> pd.DataFrame:
     DataFrame
         One row per observed group (sorted); columns (metric, *column of ``errors_table``).
     """
-    present = errors.finite(errors_table)
-    return pd.concat({name: METRICS[name].per_group(present, by) for name in names}, axis=1)
+    present, groups = errors.finite(errors_table), as_groups(by)
+    return pd.concat({name: METRICS[name].per_group(present, groups) for name in names}, axis=1)
 
 
 def sample_value(name: str, errors_1d: np.ndarray) -> float:

@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.metrics.bootstrap import bootstrap_ci
+from analysis.metrics.group_means import Groups
 from analysis.metrics.registry import ERROR_UNITS, METRICS, group_metrics, metrics_of, pooled_rmse
 from analysis.report.document import format_number
 from analysis.rundir import (
@@ -75,43 +76,54 @@ def estimate_errors(steps: pd.DataFrame, variant: str, quantity: str) -> np.ndar
     return (estimate - steps[truth].to_numpy(dtype=float)) * scale
 
 
-def _step_shares(steps: pd.DataFrame, variant: str) -> pd.DataFrame:
-    """Per truck: the :data:`FLAG_METRICS` shares of ``variant`` over all its recorded steps (NaN if not recorded)."""
-    ids = steps["truck_id"].array  # categorical: fast grouping
+def _step_shares(steps: pd.DataFrame, variants: dict[str, list[str]], trucks: Groups) -> dict[str, pd.DataFrame]:
+    """Per variant and truck: the :data:`FLAG_METRICS` shares over all its recorded steps (NaN if not recorded)."""
     flags = {}
-    for name in FLAG_METRICS:
-        column = estimate_column(variant, METRICS[name].flag)
-        flags[name] = steps[column].to_numpy(dtype=float) if column in steps.columns else np.full(len(steps), np.nan)
+    for variant in variants:
+        for name in FLAG_METRICS:
+            column = estimate_column(variant, METRICS[name].flag)
+            flags[variant, name] = (steps[column].to_numpy(dtype=float) if column in steps.columns
+                                    else np.full(len(steps), np.nan))
     flags = pd.DataFrame(flags)
-    return pd.concat([METRICS[name].per_group(flags[[name]], [ids]) for name in FLAG_METRICS], axis=1)
+    shares = {name: METRICS[name].per_group(flags.xs(name, axis=1, level=1), trucks) for name in FLAG_METRICS}
+    return {variant: pd.DataFrame({name: table[variant] for name, table in shares.items()}) for variant in variants}
 
 
-def _per_truck(frame: pd.DataFrame, error: np.ndarray, scored: np.ndarray) -> pd.DataFrame:
-    """Per truck: the :data:`ERROR_METRICS` of its scored samples (a NaN estimate counts in no metric)."""
-    keep = scored & np.isfinite(error)
-    err = pd.DataFrame({"truck_id": frame["truck_id"].array, "e": error})[keep]
-    return group_metrics(err[["e"]], [err["truck_id"]], ERROR_METRICS).droplevel(1, axis=1)
+def _error_tables(steps: pd.DataFrame, variants: dict[str, list[str]], scored: np.ndarray) -> dict[tuple, pd.DataFrame]:
+    """Per (variant, quantity) and truck: the :data:`ERROR_METRICS` of its scored samples (a NaN estimate counts in
+    no metric; a truck without a finite scored error has no row)."""
+    pairs = [(v, q) for v, qs in variants.items() for q in qs]
+    errors = pd.DataFrame({pair: estimate_errors(steps, *pair)[scored] for pair in pairs})
+    trucks = Groups([steps["truck_id"][scored].rename("truck_id")])
+    wide = group_metrics(errors, trucks, ERROR_METRICS)
+    tables = {}
+    for pair in pairs:
+        table = pd.DataFrame({name: wide[name, *pair] for name in ERROR_METRICS})
+        tables[pair] = table[table["n_samples"].to_numpy() > 0]
+    return tables
 
 
 def _truck_rows(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict[str, str],
                 scoring: dict) -> list[pd.DataFrame]:
-    """The per-truck metrics of whole trucks' recorded ``steps``: one table per (variant, quantity)."""
-    t_s, ids = steps["t_s"].to_numpy(), steps["truck_id"].array
-    start = steps.groupby("truck_id", observed=True)["t_s"].transform("min").to_numpy()
-    scored = t_s - start >= scoring["warmup_s"]
+    """The per-truck metrics of whole trucks' recorded ``steps``: one table per (variant, quantity).
+
+    The rows are numbered by truck once (:class:`analysis.metrics.group_means.Groups`) for every variant's metrics.
+    """
+    t_s = steps["t_s"].to_numpy(dtype=float)
+    trucks = Groups([steps["truck_id"]])
+    start = -trucks.maxima(-t_s).to_numpy()[:, 0]
+    scored = t_s - start[np.maximum(trucks.ids, 0)] >= scoring["warmup_s"]
+    shares = _step_shares(steps, variants, trucks)
+    tables = _error_tables(steps, variants, scored)
     rows = []
-    for variant, quantities in variants.items():
-        shares = _step_shares(steps, variant)
-        for quantity in quantities:
-            error = estimate_errors(steps, variant, quantity)
-            table = _per_truck(steps, error, scored)
-            if quantity == "mass":
-                rel = error / steps[true_column("mass_kg")].to_numpy()
-                for name in TIME_METRICS:  # the scored trucks only
-                    table[name] = METRICS[name].over_time(t_s, ids, rel, scored, scoring).reindex(table.index)
-            table = table.join(shares).assign(
-                estimator=variant, kind=kinds.get(variant, variant), quantity=quantity, unit=QUANTITIES[quantity][3])
-            rows.append(table.reset_index())
+    for (variant, quantity), table in tables.items():
+        if quantity == "mass":
+            rel = estimate_errors(steps, variant, quantity) / steps[true_column("mass_kg")].to_numpy()
+            for name in TIME_METRICS:  # the scored trucks only
+                table[name] = METRICS[name].over_time(t_s, trucks, rel, scored, scoring).reindex(table.index)
+        table = table.join(shares[variant]).assign(
+            estimator=variant, kind=kinds.get(variant, variant), quantity=quantity, unit=QUANTITIES[quantity][3])
+        rows.append(table.reset_index())
     return rows
 
 
