@@ -38,8 +38,9 @@ import numpy as np
 import pandas as pd
 
 from analysis.report.document import format_number
+from analysis.metrics.errors import ErrorColumns
 from analysis.metrics.registry import METRICS, group_metrics, metrics_of
-from analysis.metrics.samples import SAMPLE_UNITS, accuracy_sums, metric_column, pooled_accuracy
+from analysis.metrics.samples import SAMPLE_UNITS, SampleSums, metric_column, pooled_accuracy
 from analysis.metrics.summary import QUANTITIES, estimate_errors, format_interval
 from analysis.rundir import ALL_FAULTS, fault_columns, true_column
 
@@ -157,8 +158,8 @@ def condition_sums(
     :func:`pooled_condition_accuracy`."""
     conditions = conditions or DrivingConditions()
     labels = conditions.labels(steps)
-    return {family: accuracy_sums(steps.assign(bin=labels[family]), ["bin"], variants)
-            for family in conditions.families}
+    sums = SampleSums(steps, variants)  # the per-sample terms once for every family
+    return {family: sums.table([labels[family].rename("bin")]) for family in conditions.families}
 
 
 def pooled_condition_accuracy(
@@ -225,6 +226,7 @@ def condition_truck_parts(
     pairs = [(v, q) for v, qs in variants.items() for q in qs]
     errors = pd.DataFrame({pair: estimate_errors(steps, *pair) for pair in pairs}, index=steps.index)
     errors.columns = pd.MultiIndex.from_tuples(pairs, names=["estimator", "quantity"])
+    errors = ErrorColumns(errors)  # |e| sorted once for every family
     truck = steps["truck_id"].astype("category").rename("truck_id")  # categorical: fast grouping
     parts = []
     for family in conditions.families:
@@ -236,7 +238,9 @@ def condition_truck_parts(
     table = pd.concat(parts, ignore_index=True)
     mass = table["quantity"] == "mass"
     table["truck_id"] = table["truck_id"].astype(str)
-    true_mass = table["truck_id"].map(steps.groupby(truck.astype(str), observed=True)["mass_true_kg"].first())
+    present, first_row = np.unique(truck.cat.codes.to_numpy(), return_index=True)  # a truck fact: its first row's
+    true_mass = table["truck_id"].map(pd.Series(steps["mass_true_kg"].to_numpy()[first_row],
+                                                index=truck.cat.categories.astype(str)[present]))
     table["rmse_pct"] = np.where(mass, METRICS["rmse_pct"].of_trucks(table.assign(mass_true_kg=true_mass), "mass"),
                                  np.nan)
     table["unit"] = table["quantity"].map({q: u for q, (*_rest, u) in QUANTITIES.items()})

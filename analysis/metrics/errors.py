@@ -38,24 +38,54 @@ def identity(values: pd.DataFrame) -> pd.DataFrame:
     return values
 
 
-def p95_abs(errors: pd.DataFrame, groups: Groups) -> pd.DataFrame:
+class ErrorColumns:
+    """Per-sample errors of one or more columns, made finite once (:func:`finite`), with |e| and each column's rows
+    sorted by |e|: computed once and read by the metrics of every grouping of the same samples.
+
+    Parameters
+    ----------
+    errors : DataFrame
+        One column per (variant, quantity) (any column index), one row per sample.
+    """
+
+    def __init__(self, errors: pd.DataFrame) -> None:
+        self.values = finite(errors)
+        self._abs: pd.DataFrame | None = None
+        self._abs_order: np.ndarray | None = None
+
+    @property
+    def abs(self) -> pd.DataFrame:
+        """|e|."""
+        if self._abs is None:
+            self._abs = self.values.abs()
+        return self._abs
+
+    @property
+    def abs_order(self) -> np.ndarray:
+        """Per column, the rows in order of |e| (rows × columns; NaN last)."""
+        if self._abs_order is None:
+            self._abs_order = np.argsort(self.abs.to_numpy(dtype=float), axis=0)
+        return self._abs_order
+
+
+def p95_abs(errors: ErrorColumns, groups: Groups) -> pd.DataFrame:
     """P95 of |e| per group (:data:`P95_QUANTILE`, linear interpolation)."""
-    return groups.quantiles(errors.abs(), P95_QUANTILE)
+    return groups.quantiles(errors.abs, P95_QUANTILE, errors.abs_order)
 
 
-def max_abs(errors: pd.DataFrame, groups: Groups) -> pd.DataFrame:
+def max_abs(errors: ErrorColumns, groups: Groups) -> pd.DataFrame:
     """max |e| per group."""
-    return groups.maxima(errors.abs())
+    return groups.maxima(errors.abs)
 
 
-def last(errors: pd.DataFrame, groups: Groups) -> pd.DataFrame:
+def last(errors: ErrorColumns, groups: Groups) -> pd.DataFrame:
     """The error of the group's last sample (in row order) that has one."""
-    return groups.lasts(errors)
+    return groups.lasts(errors.values)
 
 
-def count(errors: pd.DataFrame, groups: Groups) -> pd.DataFrame:
+def count(errors: ErrorColumns, groups: Groups) -> pd.DataFrame:
     """n per group: the samples with an error."""
-    return groups.counts(errors)
+    return groups.counts(errors.values)
 
 
 def settling_times(t_s: np.ndarray, truck_ids, rel_error: np.ndarray, tolerance: float) -> pd.Series:

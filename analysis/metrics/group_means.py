@@ -104,7 +104,7 @@ class Groups:
         in that order (groups without rows included: they start where the next one does)."""
         if self._sorted is None:
             rows = np.flatnonzero(self.ids >= 0)
-            rows = rows[np.argsort(self.ids[rows], kind="stable")]
+            rows = rows[_stable_order(self.ids[rows])]
             starts = np.searchsorted(self.ids[rows], np.arange(self.size))
             self._sorted = rows, starts
         return self._sorted
@@ -176,20 +176,27 @@ class Groups:
                 table[filled, j] = np.where(last >= 0, column[np.maximum(last, 0)], np.nan)
         return self._frame(values, table)
 
-    def quantiles(self, values, q: float) -> pd.DataFrame:
+    def quantiles(self, values, q: float, order: np.ndarray | None = None) -> pd.DataFrame:
         """The q-quantile per group and column with pandas' linear interpolation, as ``quantile(q)``.
 
         Of the group's n values sorted, x₍₀₎ ≤ … ≤ x₍ₙ₋₁₎, with h = q·(n − 1),
         i = ⌊h⌋ and f = h mod 1: x₍ᵢ₎ when f = 0, else x₍ᵢ₎ + (x₍ᵢ₊₁₎ − x₍ᵢ₎)·f;
-        NaN where n = 0.
+        NaN where n = 0.  ``order`` (rows × columns), each column's rows sorted
+        by value (:func:`numpy.argsort`, NaN last), saves the sort when several
+        groupings of the same values are reduced; the rows are then sorted
+        stably by group.
         """
         x = _matrix(values)
-        rows, starts = self._rows_by_group()
-        groups = self.ids[rows]
+        order = np.argsort(x, axis=0) if order is None else order
         table = np.full((self.size, x.shape[1]), np.nan)
         for j in range(x.shape[1]):
-            ordered = _sorted_within(groups, x[rows, j])
-            n = np.bincount(groups, weights=~np.isnan(x[rows, j]), minlength=self.size).astype(np.int64)
+            rows = order[:, j]
+            groups = self.ids[rows]
+            rows, groups = rows[groups >= 0], groups[groups >= 0]
+            by_group = _stable_order(groups)
+            ordered, groups = x[rows[by_group], j], groups[by_group]
+            starts = np.searchsorted(groups, np.arange(self.size))
+            n = np.bincount(groups, weights=~np.isnan(ordered), minlength=self.size).astype(np.int64)
             filled = n > 0
             h = q * (n[filled] - 1).astype(float)
             i = h.astype(np.int64)
@@ -200,23 +207,17 @@ class Groups:
         return self._frame(values, table)
 
 
-def _sorted_within(groups: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """``values`` of rows sorted by group (``groups`` non-decreasing) sorted within each group, NaN last.
-
-    One sort of the values gives each row its rank r (NaN ranked last); one
-    integer sort of g·n + r then orders the rows by group and rank.
-    """
-    n = values.size
-    by_value = np.argsort(values)
-    rank = np.empty(n, dtype=np.int64)
-    rank[by_value] = np.arange(n)
-    return values[by_value][np.sort(groups * n + rank) % max(n, 1)]
-
-
 def _matrix(values) -> np.ndarray:
     """Per-row values as a 2-D float array (rows × columns)."""
     x = values.to_numpy(dtype=float) if isinstance(values, (pd.DataFrame, pd.Series)) else np.asarray(values, float)
     return x if x.ndim == 2 else x.reshape(len(x), 1)
+
+
+def _stable_order(codes: np.ndarray) -> np.ndarray:
+    """The stable sort order of non-negative integer ``codes`` (a radix sort when they fit in 16 bits)."""
+    if codes.size and codes.max() < np.iinfo(np.int16).max:
+        codes = codes.astype(np.int16)
+    return np.argsort(codes, kind="stable")
 
 
 def grouped_means(values: pd.DataFrame, by) -> pd.DataFrame:

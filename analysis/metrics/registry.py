@@ -73,7 +73,7 @@ class Metric:
         across groups.
     reduce : callable, optional
         An order statistic or a count: (errors, groups) → one value per group and column
-        (``groups``: :class:`analysis.metrics.group_means.Groups`).
+        (:class:`analysis.metrics.errors.ErrorColumns`, :class:`analysis.metrics.group_means.Groups`).
     over_time : callable, optional
         (t_s, truck_ids, rel_error, scored, scoring) → one value per truck,
         from the relative mass error (x̂ − x)/x at every recorded sample, the
@@ -116,18 +116,20 @@ class Metric:
         """An error metric that merges across groups through its sufficient statistics (n, Σ term)."""
         return self.term is not None and self.flag is None
 
-    def per_group(self, values: pd.DataFrame, by: list | Groups) -> pd.DataFrame:
+    def per_group(self, values: pd.DataFrame | errors.ErrorColumns, by: list | Groups) -> pd.DataFrame:
         """One value per group (``by``, sorted; keys or their :class:`analysis.metrics.group_means.Groups`) and
-        column of per-sample ``values`` (NaN values left out).
+        column of per-sample ``values`` (a DataFrame or its :class:`analysis.metrics.errors.ErrorColumns`;
+        non-finite values left out).
 
         A moment metric sums each group in row order
         (:meth:`analysis.metrics.group_means.Groups.means`); an order
         statistic or a count is its ``reduce``.
         """
+        sample = values if isinstance(values, errors.ErrorColumns) else errors.ErrorColumns(values)
         groups = as_groups(by)
         if self.term is not None:
-            return self.finish(groups.means(self.term(values)))
-        return self.reduce(values, groups)
+            return self.finish(groups.means(self.term(sample.values)))
+        return self.reduce(sample, groups)
 
     @property
     def commands(self) -> tuple[str, ...]:
@@ -241,14 +243,15 @@ def check_metric(name: str, command: str, source: object = None) -> Metric:
     raise ValueError(f"{where}unknown metric {name!r} for {command}{elsewhere}; available: {', '.join(offered)}")
 
 
-def group_metrics(errors_table: pd.DataFrame, by: list | Groups, names) -> pd.DataFrame:
+def group_metrics(errors_table: pd.DataFrame | errors.ErrorColumns, by: list | Groups, names) -> pd.DataFrame:
     """The metrics ``names`` of every column of per-sample ``errors_table``, per group.
 
     Parameters
     ----------
-    errors_table : DataFrame
+    errors_table : DataFrame or ErrorColumns
         One column per (variant, quantity) (any column index), one row per
         sample; non-finite values count in no metric (:func:`analysis.metrics.errors.finite`).
+        Its :class:`analysis.metrics.errors.ErrorColumns` sorts |e| once for several groupings.
     by : list or Groups
         Grouping keys (arrays or Series aligned with the rows), or their
         :class:`analysis.metrics.group_means.Groups` (numbered once for every metric).
@@ -260,8 +263,9 @@ def group_metrics(errors_table: pd.DataFrame, by: list | Groups, names) -> pd.Da
     DataFrame
         One row per observed group (sorted); columns (metric, *column of ``errors_table``).
     """
-    present, groups = errors.finite(errors_table), as_groups(by)
-    return pd.concat({name: METRICS[name].per_group(present, groups) for name in names}, axis=1)
+    sample = errors_table if isinstance(errors_table, errors.ErrorColumns) else errors.ErrorColumns(errors_table)
+    groups = as_groups(by)
+    return pd.concat({name: METRICS[name].per_group(sample, groups) for name in names}, axis=1)
 
 
 def sample_value(name: str, errors_1d: np.ndarray) -> float:

@@ -38,6 +38,7 @@ from analysis.rundir import (
     SCENARIO_DIR, StepChunks, estimate_column, expand_faults, read_experiment, read_trucks, true_column,
 )
 from analysis.metrics.errors import finite
+from analysis.metrics.group_means import Groups
 from analysis.metrics.registry import ERROR_UNITS, METRICS, POOLED_METRICS, UNIT_TAGS, percent_of_truth
 from analysis.metrics.summary import QUANTITIES, estimate_columns
 from sumo_net.fleet import read_fleet
@@ -105,6 +106,51 @@ def add_errors(steps: pd.DataFrame, variants: dict[str, list[str]]) -> pd.DataFr
     return steps.assign(**errors)
 
 
+class SampleSums:
+    """The per-sample terms behind :func:`accuracy_sums`, computed once and summed over any grouping of the samples.
+
+    Per (variant, quantity) the finite error, per IMM variant its mode
+    probability, per pooled metric m its term term_m(e); :meth:`table` sums
+    them per group (pandas' group sum, in row order) with the counts of
+    finite values, the samples and the distinct trucks.
+
+    Parameters
+    ----------
+    steps : DataFrame
+        Samples with ``truck_id`` and the :func:`error_column` of every (variant, quantity).
+    variants : dict
+        {variant: [quantity, ...]}.
+    """
+
+    def __init__(self, steps: pd.DataFrame, variants: dict[str, list[str]]) -> None:
+        rows = pd.RangeIndex(len(steps))
+        errors = finite(pd.DataFrame({f"{v}:{q}": steps[error_column(v, q)].to_numpy()
+                                      for v, qs in variants.items() for q in qs}, index=rows))
+        modes = pd.DataFrame({f"p:{v}": steps[estimate_column(v, MODE_PROBABILITY)].to_numpy()
+                              for v in variants if estimate_column(v, MODE_PROBABILITY) in steps.columns}, index=rows)
+        terms = pd.DataFrame({f"{name}:{pair}": METRICS[name].term(errors[pair])
+                              for name in POOLED_METRICS for pair in errors.columns}, index=rows)
+        self.counted = pd.concat([errors, modes], axis=1)
+        self.summed = pd.concat([modes, terms], axis=1)
+        trucks = steps["truck_id"].astype("category").array
+        self.truck_codes, self.n_trucks = np.asarray(trucks.codes, dtype=np.int64), len(trucks.categories)
+
+    def table(self, keys: list) -> pd.DataFrame:
+        """The sums per group of ``keys`` (named Series aligned with the samples; a NaN key leaves the sample
+        out): the table of :func:`accuracy_sums` with the keys' names as its ``by`` columns."""
+        groups = Groups(keys)
+        keyed = groups.ids >= 0
+        ids = groups.ids[keyed]
+        sums = self.summed[keyed].groupby(ids, sort=True).sum()
+        sums.index = groups.index
+        pairs = np.unique(ids * max(self.n_trucks, 1) + self.truck_codes[keyed])
+        counts = pd.DataFrame({"n_samples": np.bincount(ids, minlength=groups.size),
+                               "n_trucks": np.bincount(pairs // max(self.n_trucks, 1), minlength=groups.size)},
+                              index=groups.index)
+        table = pd.concat([counts, groups.counts(self.counted).add_prefix("n:"), sums], axis=1)
+        return table.reset_index()
+
+
 def accuracy_sums(steps: pd.DataFrame, by: list[str], variants: dict[str, list[str]]) -> pd.DataFrame:
     """The sufficient statistics of :func:`accuracy_table` per group of samples (module docstring).
 
@@ -120,21 +166,10 @@ def accuracy_sums(steps: pd.DataFrame, by: list[str], variants: dict[str, list[s
         ``n_samples``, ``n_trucks`` and per (variant, quantity) ``n:v:q``
         (finite errors) and per pooled metric m ``m:v:q`` (Σ term_m(e));
         per IMM variant ``n:p:v`` and ``p:v`` (Σp).  :func:`pooled_accuracy`
-        turns a list of them into the table.
+        turns a list of them into the table.  Several groupings of the same
+        samples: :class:`SampleSums`.
     """
-    errors = finite(pd.DataFrame({f"{v}:{q}": steps[error_column(v, q)].to_numpy()
-                                  for v, qs in variants.items() for q in qs}, index=steps.index))
-    modes = pd.DataFrame({f"p:{v}": steps[estimate_column(v, MODE_PROBABILITY)].to_numpy()
-                          for v in variants if estimate_column(v, MODE_PROBABILITY) in steps.columns},
-                         index=steps.index)
-    terms = pd.DataFrame({f"{name}:{pair}": METRICS[name].term(errors[pair])
-                          for name in POOLED_METRICS for pair in errors.columns}, index=steps.index)
-    frame = pd.concat([errors, modes, terms], axis=1).join(steps[[*by, "truck_id"]])
-    grouped = frame.groupby(list(by), observed=True, sort=True)
-    counts = grouped[[*errors.columns, *modes.columns]].count().add_prefix("n:")
-    table = pd.concat([pd.DataFrame({"n_samples": grouped.size(), "n_trucks": grouped["truck_id"].nunique()}),
-                       counts, grouped[[*modes.columns, *terms.columns]].sum()], axis=1)
-    return table.reset_index()
+    return SampleSums(steps, variants).table([steps[name] for name in by])
 
 
 def pooled_accuracy(sums: list[pd.DataFrame], by: list[str], variants: dict[str, list[str]]) -> pd.DataFrame:
