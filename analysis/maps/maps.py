@@ -184,10 +184,10 @@ class RouteProfiles:
 
     def add(self, steps: pd.DataFrame, s_m: np.ndarray) -> None:
         """Add the scored samples of whole trucks at stations ``s_m``."""
-        routes_of = steps["route"].astype(str).to_numpy()
-        ids = steps["truck_id"].astype(str).to_numpy()
+        routes_of = steps["route"]
+        ids = steps["truck_id"].astype("category").array
         for route, width in self.widths.items():
-            on_route = routes_of == route
+            on_route = (routes_of == route).to_numpy()
             for v in self.slope_estimators:
                 slope = steps[estimate_column(v, "slope_rad")].to_numpy()[on_route]
                 self.slope_means[route, v].append(truck_bin_means(s_m[on_route], slope, ids[on_route], self.segment_m))

@@ -42,10 +42,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from analysis.metrics.errors import finite
-from analysis.metrics.group_means import grouped_means
+from analysis.metrics.errors import ErrorColumns
+from analysis.metrics.group_means import Groups
 from analysis.metrics.registry import COUNT_UNITS, METRICS, metrics_of
-from analysis.metrics.samples import accuracy_sums, error_column, metric_column, pooled_accuracy
+from analysis.metrics.samples import SampleSums, error_column, metric_column, pooled_accuracy
 
 #: Error metrics per group (the map's metrics of :mod:`analysis.metrics.registry` that are not counts).
 ERROR_METRICS = tuple(n for n in metrics_of("map") if METRICS[n].unit not in COUNT_UNITS)
@@ -75,12 +75,54 @@ def station_m(steps: pd.DataFrame, truth: pd.DataFrame) -> np.ndarray:
     s = np.full(len(steps), np.nan)
     lane_pos = steps["lane_pos_m"].to_numpy(dtype=float)
     tables = {key: group for key, group in truth.groupby(["route", "edge_id"], sort=False)}
-    keys = pd.DataFrame({"route": steps["route"].astype(str).to_numpy(), "edge": steps["edge"].astype(str).to_numpy()})
-    for key, rows in keys.groupby(["route", "edge"], sort=False).indices.items():
-        if key in tables:
-            table = tables[key]
-            s[rows] = np.interp(lane_pos[rows], table["edge_pos_m"].to_numpy(), table["s_m"].to_numpy())
+    pieces = Groups([steps["route"], steps["edge"]])
+    rows, starts = pieces.rows_by_group()
+    ends = np.r_[starts[1:], rows.size]
+    for (route, edge), start, end in zip(pieces.index, starts, ends):
+        table = tables.get((str(route), str(edge)))
+        if table is not None:
+            on = rows[start:end]
+            s[on] = np.interp(lane_pos[on], table["edge_pos_m"].to_numpy(), table["s_m"].to_numpy())
     return s
+
+
+class PieceErrors:
+    """The errors of one set of whole trucks' samples, prepared once for :func:`grouped_sums` by several groupings:
+    their pooled sums' terms (:class:`analysis.metrics.samples.SampleSums`) and |e| sorted
+    (:class:`analysis.metrics.errors.ErrorColumns`).
+
+    Parameters
+    ----------
+    steps : DataFrame
+        Samples with ``truck_id`` and the :func:`analysis.metrics.samples.error_column` of every (variant, quantity).
+    variants : dict
+        {variant: [quantity, ...]}.
+    """
+
+    def __init__(self, steps: pd.DataFrame, variants: dict[str, list[str]]) -> None:
+        self.pairs = [(v, q) for v, qs in variants.items() for q in qs]
+        self.errors = ErrorColumns(pd.DataFrame({pair: steps[error_column(*pair)].to_numpy() for pair in self.pairs}))
+        self.sums = SampleSums(steps, variants)
+        self.truck = steps["truck_id"].rename("truck_id").reset_index(drop=True)
+
+    def grouped_sums(self, keys: dict[str, object], dtypes: dict[str, object]) -> tuple[pd.DataFrame, pd.DataFrame]:
+        """:func:`grouped_sums` by ``keys`` ({column: per-sample key}, a NaN key leaving the sample out), the key
+        columns of both tables cast to ``dtypes``."""
+        named = [pd.Series(np.asarray(key) if not isinstance(key, pd.Categorical) else key, name=name)
+                 for name, key in keys.items()]
+        by_truck = Groups([*named, self.truck])
+        tables = []
+        for name in ACROSS_TRUCK_METRICS:
+            per_truck = METRICS[METRICS[name].source].per_group(self.errors, by_truck)
+            per_truck.columns = [metric_column(v, q, name) for v, q in self.pairs]
+            tables.append(per_truck)
+        per_truck = pd.concat(tables, axis=1).reset_index()
+        sums = self.sums.table(named)
+        for table in (sums, per_truck):
+            for column, dtype in {**dtypes, "truck_id": str}.items():
+                if column in table.columns:
+                    table[column] = table[column].astype(dtype)
+        return sums, per_truck
 
 
 def grouped_sums(steps: pd.DataFrame, by: list[str],
@@ -93,19 +135,12 @@ def grouped_sums(steps: pd.DataFrame, by: list[str],
         :func:`analysis.metrics.samples.accuracy_sums` by ``by``, and per (``by``,
         truck) the source metric (``p95_abs_error``) of every
         :data:`ACROSS_TRUCK_METRICS` entry m and (variant, quantity), in the
-        column :func:`analysis.metrics.samples.metric_column` of m.
+        column :func:`analysis.metrics.samples.metric_column` of m.  Several
+        groupings of the same samples: :meth:`PieceErrors.grouped_sums`.
     """
-    pairs = [(v, q) for v, qs in variants.items() for q in qs]
-    errors = finite(pd.DataFrame({(v, q): steps[error_column(v, q)].to_numpy() for v, q in pairs}, index=steps.index))
-    keys = [steps[name].to_numpy() for name in [*by, "truck_id"]]
-    tables = []
-    for name in ACROSS_TRUCK_METRICS:
-        per_truck = METRICS[METRICS[name].source].per_group(errors, keys)
-        per_truck.columns = [metric_column(v, q, name) for v, q in pairs]
-        tables.append(per_truck)
-    per_truck = pd.concat(tables, axis=1)
-    per_truck.index.names = [*by, "truck_id"]
-    return accuracy_sums(steps, by, variants), per_truck.reset_index()
+    keys = {name: steps[name].array if isinstance(steps[name].dtype, pd.CategoricalDtype) else steps[name].to_numpy()
+            for name in by}
+    return PieceErrors(steps, variants).grouped_sums(keys, {name: steps[name].dtype for name in by})
 
 
 def grouped_accuracy(parts: list[tuple[pd.DataFrame, pd.DataFrame]], by: list[str],
@@ -130,8 +165,10 @@ def grouped_accuracy(parts: list[tuple[pd.DataFrame, pd.DataFrame]], by: list[st
     return table[[c for c in table.columns if c not in ordered] + ordered]
 
 
-def _with_edge_id(steps: pd.DataFrame) -> pd.DataFrame:
-    return steps.assign(edge_id=steps["edge"].astype(str), route=steps["route"].astype(str))
+def _named(values: pd.Series) -> pd.Categorical:
+    """Per-sample names as a categorical with sorted categories: its groups come in the names' order."""
+    names = values.astype("category").array
+    return names.reorder_categories(sorted(names.categories, key=str))
 
 
 def _counts_as_int(table: pd.DataFrame) -> pd.DataFrame:
@@ -185,14 +222,17 @@ class SegmentAccuracy:
 
     def add(self, steps: pd.DataFrame, s_m: np.ndarray) -> SegmentAccuracy:
         """Add the scored samples of whole trucks (``route``, ``edge``, ``truck_id``, errors) at stations ``s_m``."""
-        on_edges = _with_edge_id(steps)
-        self._parts["route"].append(grouped_sums(on_edges, ["route", "edge_id"], self.variants))
-        on_edges = on_edges[on_edges["edge_id"].isin(self.edges["edge_id"]).to_numpy()]
-        self._parts["network"].append(grouped_sums(on_edges, ["edge_id"], self.variants))
+        piece = PieceErrors(steps, self.variants)  # the errors prepared once for the three groupings
+        route, edge = _named(steps["route"]), _named(steps["edge"])
+        self._parts["route"].append(piece.grouped_sums({"route": route, "edge_id": edge}, {"route": str,
+                                                                                             "edge_id": str}))
+        network = np.asarray(edge.isin(self.edges["edge_id"].unique()))
+        self._parts["network"].append(piece.grouped_sums(
+            {"edge_id": pd.Categorical.from_codes(np.where(network, edge.codes, -1), dtype=edge.dtype)},
+            {"edge_id": str}))
         j = segment_index(s_m, self.length_m)
-        mapped = np.isfinite(j)
-        frame = steps[mapped].assign(route=steps["route"].astype(str)[mapped], segment=j[mapped].astype(np.int64))
-        self._parts["segment"].append(grouped_sums(frame, ["route", "segment"], self.variants))
+        self._parts["segment"].append(piece.grouped_sums({"route": route, "segment": j},
+                                                         {"route": str, "segment": np.int64}))
         return self
 
     @property
@@ -244,11 +284,25 @@ def truck_bin_means(s_m: np.ndarray, values: np.ndarray, truck_ids: np.ndarray, 
     j = segment_index(s_m, bin_m)
     values = np.asarray(values, dtype=float)
     keep = np.isfinite(j) & np.isfinite(values)
-    frame = pd.DataFrame({"bin": j[keep].astype(np.int64), "truck_id": np.asarray(truck_ids).astype(str)[keep],
-                          "value": values[keep]})
-    keys = [frame["bin"], frame["truck_id"]]
-    means = grouped_means(frame[["value"]], keys)["value"]
-    return pd.DataFrame({"n_samples": frame.groupby(keys, sort=True).size(), "mean": means}).reset_index()
+    codes, names = _sorted_codes(truck_ids)
+    groups = Groups([j[keep].astype(np.int64), codes[keep]])
+    means = groups.means(values[keep]).to_numpy()[:, 0]
+    return pd.DataFrame({"bin": groups.index.get_level_values(0).to_numpy(dtype=np.int64),
+                         "truck_id": names[groups.index.get_level_values(1).to_numpy(dtype=np.int64)],
+                         "n_samples": np.bincount(groups.ids, minlength=groups.size), "mean": means})
+
+
+def _sorted_codes(truck_ids) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample the number of its truck among the sorted truck names, and those names (str)."""
+    if isinstance(getattr(truck_ids, "dtype", None), pd.CategoricalDtype):
+        categorical = pd.Categorical(truck_ids)
+        names = np.asarray(categorical.categories.astype(str), dtype=str)
+        order = np.argsort(names, kind="stable")
+        rank = np.empty(order.size, dtype=np.int64)
+        rank[order] = np.arange(order.size)
+        return rank[np.asarray(categorical.codes, dtype=np.int64)], names[order]
+    codes, names = pd.factorize(np.asarray(truck_ids).astype(str), sort=True)
+    return codes.astype(np.int64), np.asarray(names, dtype=str)
 
 
 def quantiles_over_trucks(per_truck: list[pd.DataFrame], quantiles: tuple[float, ...]) -> pd.DataFrame:

@@ -41,6 +41,8 @@ def _key_codes(key) -> tuple[np.ndarray, pd.Index]:
 def _dense(codes: np.ndarray, size: int) -> tuple[np.ndarray, int]:
     """Codes in [−1, size) renumbered 0 … m − 1 over the values present, keeping their order (−1 stays); m."""
     valid = codes >= 0
+    if not valid.any():
+        return np.full(codes.size, -1, dtype=np.int64), 0
     if size <= 4 * codes.size + 1024:
         present = np.bincount(codes[valid], minlength=size) > 0
         rank = np.cumsum(present) - 1
@@ -99,9 +101,9 @@ class Groups:
         self.size = len(self.index)
         self._sorted = None
 
-    def _rows_by_group(self) -> tuple[np.ndarray, np.ndarray]:
-        """The rows with a group, stably sorted by group (row order within a group); each group's first position
-        in that order (groups without rows included: they start where the next one does)."""
+    def rows_by_group(self) -> tuple[np.ndarray, np.ndarray]:
+        """The rows with a group, stably sorted by group (row order within a group), and each group's first
+        position in that order: group g's rows are ``rows[starts[g]:starts[g + 1]]``."""
         if self._sorted is None:
             rows = np.flatnonzero(self.ids >= 0)
             rows = rows[_stable_order(self.ids[rows])]
@@ -149,7 +151,7 @@ class Groups:
     def maxima(self, values) -> pd.DataFrame:
         """max_{k ∈ g} x_k per column, as ``max``; NaN where n_g = 0."""
         x = _matrix(values)
-        rows, starts = self._rows_by_group()
+        rows, starts = self.rows_by_group()
         table = np.full((self.size, x.shape[1]), np.nan)
         filled = np.diff(np.r_[starts, rows.size]) > 0
         for j in range(x.shape[1]):
@@ -165,7 +167,7 @@ class Groups:
         """The value of the group's last row (in row order) that has one, per column, as ``last``; NaN where
         n_g = 0."""
         x = _matrix(values)
-        rows, starts = self._rows_by_group()
+        rows, starts = self.rows_by_group()
         table = np.full((self.size, x.shape[1]), np.nan)
         filled = np.diff(np.r_[starts, rows.size]) > 0
         for j in range(x.shape[1]):

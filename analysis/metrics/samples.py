@@ -50,6 +50,8 @@ SAMPLE_UNITS = ERROR_UNITS["relative"]
 MODE_PROBABILITY = "p_kinematic"
 #: Truck facts joined onto every step.
 TRUCK_FACTS = ("route", "truck_class", "load_kg", "mass_true_kg", "load_share")
+#: Of those, the names: categoricals of every value of the run, sorted (labels and groups agree between groups).
+NAMED_FACTS = ("route", "truck_class")
 
 
 def error_column(variant: str, quantity: str) -> str:
@@ -96,8 +98,10 @@ def select_variants(
 
 def scored_mask(steps: pd.DataFrame, warmup_s: float) -> np.ndarray:
     """True where t − t_first(truck) ≥ ``warmup_s`` (t_first: the truck's first recorded step)."""
-    start = steps.groupby("truck_id", observed=True)["t_s"].transform("min").to_numpy()
-    return steps["t_s"].to_numpy() - start >= warmup_s
+    t = steps["t_s"].to_numpy(dtype=float)
+    trucks = Groups([steps["truck_id"]])
+    start = -trucks.maxima(-t).to_numpy()[:, 0]
+    return t - start[np.maximum(trucks.ids, 0)] >= warmup_s
 
 
 def add_errors(steps: pd.DataFrame, variants: dict[str, list[str]]) -> pd.DataFrame:
@@ -272,8 +276,9 @@ def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
         Variants to read (default: every variant with a mass or slope output).
     trucks : list of str, optional
         Only these trucks (default: all; :func:`iter_scored` reads a large
-        run group by group).  ``truck_class`` is a categorical of every class
-        of the run, so labels made from it agree between groups.
+        run group by group).  ``truck_class`` and ``route`` are categoricals of
+        every class and route of the run (:data:`NAMED_FACTS`), so labels and
+        groups made from them agree between groups.
     chunks : StepChunks, optional
         The run's chunks, already opened (default: opened here).
     facts : DataFrame, optional
@@ -304,8 +309,12 @@ def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
     ids = steps["truck_id"].astype("category").array  # each fact looked up once per truck, then taken by code
     codes, names = np.asarray(ids.codes), ids.categories.astype(str)
     for name in TRUCK_FACTS:
-        steps[name] = facts[name].reindex(names).to_numpy()[codes]
-    steps["truck_class"] = pd.Categorical(steps["truck_class"], categories=sorted(facts["truck_class"].unique()))
+        per_truck = facts[name].reindex(names)
+        if name in NAMED_FACTS:
+            categories = sorted(facts[name].unique())
+            steps[name] = pd.Categorical.from_codes(pd.Index(categories).get_indexer(per_truck)[codes], categories)
+        else:
+            steps[name] = per_truck.to_numpy()[codes]
     return ScoredRun(run_dir, add_errors(steps, variants), variants)
 
 
