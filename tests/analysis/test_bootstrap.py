@@ -6,6 +6,8 @@
   x̄ ± z₀.₉₇₅·s/√n (z₀.₉₇₅ = 1.95996).
 * The same seed draws the same resamples for every array of the same length,
   so the bootstrap means are linear in the values: means(x + y) = means(x) + means(y).
+* Kept or drawn afresh (one block of draws or several), the draws are the seeded
+  generator's: the means are those of the explicit resamples, to the bit.
 """
 
 from __future__ import annotations
@@ -51,6 +53,16 @@ def test_same_seed_same_resamples_for_arrays_of_one_length():
     x, y = rng.normal(size=37), rng.normal(size=37)
     np.testing.assert_allclose(bootstrap_means(x + y, 3000, seed=11),
                                bootstrap_means(x, 3000, seed=11) + bootstrap_means(y, 3000, seed=11), atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [48, 1200])  # 48 x 2000 draws fit one kept block; 1200 x 2000 take two, drawn afresh
+def test_the_means_are_those_of_the_seeded_resamples_whether_the_draws_are_kept_or_not(n):
+    x = np.random.default_rng(2).normal(size=n)
+    rng, rows = np.random.default_rng(7), max(1, 2_000_000 // n)
+    expected = np.concatenate([x[rng.integers(0, n, size=(min(rows, 2000 - start), n))].mean(axis=1)
+                               for start in range(0, 2000, rows)])
+    for _ in range(2):  # the second call reads the kept draws (n = 48)
+        np.testing.assert_array_equal(bootstrap_means(x, 2000, seed=7), expected)
 
 
 @pytest.mark.parametrize("call, message", [
