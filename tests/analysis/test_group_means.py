@@ -66,7 +66,8 @@ def test_groups_reduce_every_column_as_pandas_does_to_the_bit(seed):
     groups, grouped = Groups(by), values.groupby(by, observed=True, sort=True)
     order = np.argsort(values.to_numpy(), axis=0)
     for mine, theirs in ((groups.counts(values), grouped.count()), (groups.maxima(values), grouped.max()),
-                         (groups.lasts(values), grouped.last()), (groups.quantiles(values, 0.95), grouped.quantile(0.95)),
+                         (groups.lasts(values), grouped.last()),
+                         (groups.quantiles(values, 0.95), grouped.quantile(0.95)),
                          (groups.quantiles(values, 0.95, order), grouped.quantile(0.95)),
                          (groups.quantiles(values, 0.5), grouped.quantile(0.5))):
         pd.testing.assert_frame_equal(mine, theirs, check_exact=True)
