@@ -76,31 +76,22 @@ def estimate_errors(steps: pd.DataFrame, variant: str, quantity: str) -> np.ndar
     return (estimate - steps[truth].to_numpy(dtype=float)) * scale
 
 
-def _step_shares(steps: pd.DataFrame, variants: dict[str, list[str]], trucks: Groups) -> dict[str, pd.DataFrame]:
-    """Per variant and truck: the :data:`FLAG_METRICS` shares over all its recorded steps (NaN if not recorded)."""
+def _step_shares(steps: pd.DataFrame, variant: str, trucks: Groups) -> pd.DataFrame:
+    """Per truck: the :data:`FLAG_METRICS` shares of ``variant`` over all its recorded steps (NaN if not recorded)."""
     flags = {}
-    for variant in variants:
-        for name in FLAG_METRICS:
-            column = estimate_column(variant, METRICS[name].flag)
-            flags[variant, name] = (steps[column].to_numpy(dtype=float) if column in steps.columns
-                                    else np.full(len(steps), np.nan))
+    for name in FLAG_METRICS:
+        column = estimate_column(variant, METRICS[name].flag)
+        flags[name] = steps[column].to_numpy(dtype=float) if column in steps.columns else np.full(len(steps), np.nan)
     flags = pd.DataFrame(flags)
-    shares = {name: METRICS[name].per_group(flags.xs(name, axis=1, level=1), trucks) for name in FLAG_METRICS}
-    return {variant: pd.DataFrame({name: table[variant] for name, table in shares.items()}) for variant in variants}
+    return pd.concat([METRICS[name].per_group(flags[[name]], trucks) for name in FLAG_METRICS], axis=1)
 
 
-def _error_tables(steps: pd.DataFrame, variants: dict[str, list[str]], scored: np.ndarray) -> dict[tuple, pd.DataFrame]:
-    """Per (variant, quantity) and truck: the :data:`ERROR_METRICS` of its scored samples (a NaN estimate counts in
-    no metric; a truck without a finite scored error has no row)."""
-    pairs = [(v, q) for v, qs in variants.items() for q in qs]
-    errors = pd.DataFrame({pair: estimate_errors(steps, *pair)[scored] for pair in pairs})
-    trucks = Groups([steps["truck_id"][scored].rename("truck_id")])
-    wide = group_metrics(errors, trucks, ERROR_METRICS)
-    tables = {}
-    for pair in pairs:
-        table = pd.DataFrame({name: wide[name, *pair] for name in ERROR_METRICS})
-        tables[pair] = table[table["n_samples"].to_numpy() > 0]
-    return tables
+def _per_truck(steps: pd.DataFrame, variant: str, quantity: str, scored: np.ndarray, trucks: Groups) -> pd.DataFrame:
+    """Per truck: the :data:`ERROR_METRICS` of its scored samples (``trucks``: the scored rows' groups; a NaN
+    estimate counts in no metric; a truck without a finite scored error has no row)."""
+    errors = pd.DataFrame({"e": estimate_errors(steps, variant, quantity)[scored]})
+    table = group_metrics(errors, trucks, ERROR_METRICS).droplevel(1, axis=1)
+    return table[table["n_samples"].to_numpy() > 0]
 
 
 def _truck_rows(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict[str, str],
@@ -113,17 +104,19 @@ def _truck_rows(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict
     trucks = Groups([steps["truck_id"]])
     start = -trucks.maxima(-t_s).to_numpy()[:, 0]
     scored = t_s - start[np.maximum(trucks.ids, 0)] >= scoring["warmup_s"]
-    shares = _step_shares(steps, variants, trucks)
-    tables = _error_tables(steps, variants, scored)
+    scored_trucks = Groups([steps["truck_id"][scored].rename("truck_id")])
     rows = []
-    for (variant, quantity), table in tables.items():
-        if quantity == "mass":
-            rel = estimate_errors(steps, variant, quantity) / steps[true_column("mass_kg")].to_numpy()
-            for name in TIME_METRICS:  # the scored trucks only
-                table[name] = METRICS[name].over_time(t_s, trucks, rel, scored, scoring).reindex(table.index)
-        table = table.join(shares[variant]).assign(
-            estimator=variant, kind=kinds.get(variant, variant), quantity=quantity, unit=QUANTITIES[quantity][3])
-        rows.append(table.reset_index())
+    for variant, quantities in variants.items():
+        shares = _step_shares(steps, variant, trucks)
+        for quantity in quantities:
+            table = _per_truck(steps, variant, quantity, scored, scored_trucks)
+            if quantity == "mass":
+                rel = estimate_errors(steps, variant, quantity) / steps[true_column("mass_kg")].to_numpy()
+                for name in TIME_METRICS:  # the scored trucks only
+                    table[name] = METRICS[name].over_time(t_s, trucks, rel, scored, scoring).reindex(table.index)
+            table = table.join(shares).assign(
+                estimator=variant, kind=kinds.get(variant, variant), quantity=quantity, unit=QUANTITIES[quantity][3])
+            rows.append(table.reset_index())
     return rows
 
 
