@@ -23,7 +23,7 @@ import pandas as pd
 
 from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
-from sumo_net.files import write_figure_png
+from analysis.report.figures import save_figure
 
 #: Spread of the values (max / min) from which the metric axis is logarithmic.
 LOG_AXIS_RATIO = 10.0
@@ -119,4 +119,4 @@ def plot_comparison(values: pd.DataFrame, rows: pd.DataFrame, metric: str, unit:
                     fontsize=9)
     right.grid(axis="x", alpha=0.3)
     fig.tight_layout()
-    return write_figure_png(fig, path, dpi=110)
+    return save_figure(fig, path, dpi=110)

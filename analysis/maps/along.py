@@ -20,7 +20,7 @@ import pandas as pd
 from analysis.maps.elevation import MAX_BANDS
 from analysis.maps.segments import quantiles_over_trucks
 from analysis.metrics.samples import SAMPLE_UNITS
-from sumo_net.files import write_figure_png
+from analysis.report.figures import save_figure
 
 #: The error axis spans this percentile of the bands' |edges| (times the headroom), so one diverging
 #: estimator does not flatten the others; the label says when it clips.
@@ -107,4 +107,4 @@ def plot_along(route: str, truth: pd.DataFrame, edge_starts_m: np.ndarray, profi
         ax.grid(alpha=0.3)
         for start in edge_starts_m[1:] / 1000.0:
             ax.axvline(start, color="grey", lw=0.4, alpha=0.5)
-    return write_figure_png(fig, path)
+    return save_figure(fig, path)

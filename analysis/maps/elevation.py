@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.maps.segments import quantiles_over_trucks
-from sumo_net.files import write_figure_png
+from analysis.report.figures import save_figure
 
 #: Quantiles over trucks of a segment's slope estimate: lower band, centre, upper band.
 TRUCK_QUANTILES = (0.1, 0.5, 0.9)
@@ -148,4 +148,4 @@ def plot_elevation(route: str, truth: pd.DataFrame, bands: dict[str, pd.DataFram
     for ax in (altitude, drift, slope):
         ax.grid(alpha=0.3)
     fig.legend(handles=altitude.get_lines(), loc="outside right upper", fontsize=8)
-    return write_figure_png(fig, path)
+    return save_figure(fig, path)

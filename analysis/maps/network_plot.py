@@ -32,7 +32,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import FuncFormatter, NullFormatter
 
-from sumo_net.files import write_figure_png
+from analysis.report.figures import save_figure
 
 #: A sequential error scale turns logarithmic when its largest value exceeds the smallest this many times.
 LOG_SCALE_RATIO = 10.0
@@ -216,4 +216,4 @@ def plot_network(
     bar.ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _pos: f"{value:g}"))
     bar.ax.yaxis.set_minor_formatter(FuncFormatter(_two_and_five) if isinstance(norm, LogNorm) else NullFormatter())
     fig.suptitle(title)
-    return write_figure_png(fig, path)
+    return save_figure(fig, path)

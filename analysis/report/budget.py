@@ -15,7 +15,8 @@ import numpy as np
 import pandas as pd
 
 from analysis.report.document import Document, format_number
-from sumo_net.files import write_csv_atomic, write_figure_png, write_text_atomic
+from analysis.report.figures import save_figure
+from sumo_net.files import write_csv_atomic, write_text_atomic
 
 #: The budget's directory in a run directory (``massgrade budget``'s default ``--out``, ``[run] budget = true``).
 BUDGET_DIR = "budget"
@@ -124,7 +125,7 @@ def write_budget(table: pd.DataFrame, out_dir: Path, run_label: str) -> list[Pat
     figures = {}
     for quantity in ("mass", "slope"):
         if (table["quantity"] == quantity).any():
-            written.append(write_figure_png(budget_figure(table, quantity), out_dir / figure_name(quantity)))
+            written.append(save_figure(budget_figure(table, quantity), out_dir / figure_name(quantity)))
             figures[quantity] = figure_name(quantity)
     written.append(write_text_atomic(out_dir / BUDGET_MD, budget_document(table, run_label, figures).markdown()))
     return written

@@ -30,7 +30,7 @@ from analysis.rundir import (
     estimate_column, fault_columns, read_experiment, read_steps, read_trucks, step_columns, true_column,
     truck_row_counts,
 )
-from sumo_net.files import write_figure_png
+from analysis.report.figures import save_figure
 
 #: Quantiles of the plotted values (after the warm-up) that set a panel's y range, and the padding.
 Y_QUANTILES, Y_PADDING = (0.01, 0.99), 0.25
@@ -120,7 +120,7 @@ def plot_truck(steps: pd.DataFrame, truck_id: str, variants: dict[str, list[str]
     axes[-1, 0].set_xlabel("SUMO time t [s]")
     axes[0, 0].set_title(title, fontsize=10)
     fig.tight_layout()
-    return write_figure_png(fig, path)
+    return save_figure(fig, path)
 
 
 def write_truck_figures(run_dir: str | Path, trucks: dict[str, str], variants: dict[str, list[str]],
