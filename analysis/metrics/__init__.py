@@ -15,15 +15,15 @@ from analysis.metrics.conditions import (
     LABEL_COLUMNS, DrivingConditions, condition_accuracy, condition_truck_scores, format_condition_table,
     truck_rmse_column,
 )
-from analysis.metrics.errors import finite, settling_times
-from analysis.metrics.group_means import group_ids, grouped_means
+from analysis.metrics.errors import ErrorColumns, finite, settling_times
+from analysis.metrics.group_means import Groups, group_ids, grouped_means
 from analysis.metrics.registry import (
     COMMAND_METRICS, COUNT_UNITS, ERROR_UNIT, ERROR_UNITS, METRICS, POOLED_METRICS, check_metric, group_metrics,
     metrics_of, pooled_rmse, sample_value,
 )
 from analysis.metrics.samples import (
-    SAMPLE_UNITS, ScoredRun, accuracy_sums, accuracy_table, add_errors, error_column, iter_scored, metric_column,
-    pooled_accuracy, read_scored, scan_scored, scored_mask, scored_variants, truck_facts,
+    SAMPLE_UNITS, SampleSums, ScoredRun, accuracy_sums, accuracy_table, add_errors, error_column, iter_scored,
+    metric_column, pooled_accuracy, read_scored, scan_scored, scored_mask, scored_variants, truck_facts,
 )
 from analysis.metrics.scores import (
     ALL, FILES, SCORE_METRICS, ConditionPass, RunScores, fleet_scores, metric_table, score_run, write_scores,
@@ -36,11 +36,11 @@ from analysis.metrics.summary import (
 __all__ = [
     "ALL", "COMMAND_METRICS", "COUNT_UNITS", "ERROR_UNIT", "ERROR_UNITS", "FILES", "FLEET_TABLE_MEANS", "LABEL_COLUMNS",
     "METRICS", "N_RESAMPLES", "POOLED_METRICS", "QUANTITIES", "SAMPLE_UNITS", "SCORE_METRICS", "ConditionPass",
-    "DrivingConditions", "RunScores", "ScoredRun", "accuracy_sums", "accuracy_table", "add_errors", "bootstrap_ci",
-    "bootstrap_means", "check_metric", "condition_accuracy", "condition_truck_scores", "error_column",
-    "estimate_columns", "finite", "fleet_means", "fleet_scores", "fleet_table", "format_condition_table",
-    "format_fleet_table", "format_interval", "group_ids", "group_metrics", "grouped_means", "iter_scored",
-    "metric_column", "metric_table", "metrics_of", "pooled_accuracy", "pooled_rmse", "read_scored", "sample_value",
-    "scan_scored", "score_run", "score_steps", "scored_mask", "scored_variants", "settling_times", "summarize_run",
-    "truck_facts", "truck_rmse_column", "write_scores",
+    "DrivingConditions", "ErrorColumns", "Groups", "RunScores", "SampleSums", "ScoredRun", "accuracy_sums",
+    "accuracy_table", "add_errors", "bootstrap_ci", "bootstrap_means", "check_metric", "condition_accuracy",
+    "condition_truck_scores", "error_column", "estimate_columns", "finite", "fleet_means", "fleet_scores",
+    "fleet_table", "format_condition_table", "format_fleet_table", "format_interval", "group_ids", "group_metrics",
+    "grouped_means", "iter_scored", "metric_column", "metric_table", "metrics_of", "pooled_accuracy", "pooled_rmse",
+    "read_scored", "sample_value", "scan_scored", "score_run", "score_steps", "scored_mask", "scored_variants",
+    "settling_times", "summarize_run", "truck_facts", "truck_rmse_column", "write_scores",
 ]
