@@ -20,6 +20,8 @@ and ``ratio`` = analysis_s / loop_s.  The target is ratio ≤ 0.25.  On a machin
 other jobs wall times say more about the others than about this process, so ``cpu_ratio``
 divides the same in CPU time (``time.process_time``; netconvert and other children not
 counted): the analysis's, over the run's less the summary it computes (the loop, mostly).
+``--keep DIR --reuse`` analyses the run an earlier ``--keep DIR`` kept once more (the loop's
+wall time from its ``run.json``; ``cpu_ratio`` then NaN).
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from pathlib import Path
 
 from analysis.metrics.summary import summarize_run
 from analysis.report.report import write_report
-from analysis.rundir import read_run_record
+from analysis.rundir import read_run_record, read_trucks
 from runner.bench.memory import memory_experiment
 from runner.execute.run import run_experiment
 
@@ -40,8 +42,12 @@ from runner.execute.run import run_experiment
 TARGET_RATIO = 0.25
 
 
-def bench_analysis(workdir: Path, n_trucks: int = 200, sim_s: float = 1800.0) -> dict:
+def bench_analysis(workdir: Path, n_trucks: int = 200, sim_s: float = 1800.0, reuse: bool = False) -> dict:
     """Run the experiment into ``workdir/run`` without its report, then time its analysis (module docstring).
+
+    With ``reuse`` the run already in ``workdir/run`` (kept by an earlier ``--keep``) is analysed again
+    and its loop is not run: ``loop_s`` is its recorded wall time, the CPU times of its loop are not
+    known (``loop_cpu_s`` and ``cpu_ratio`` NaN).
 
     Returns
     -------
@@ -49,13 +55,17 @@ def bench_analysis(workdir: Path, n_trucks: int = 200, sim_s: float = 1800.0) ->
         ``trucks``, ``sim_s``, ``truck_steps``, ``loop_s``, ``scores_s``, ``report_s``, ``analysis_s``, ``ratio``,
         ``loop_cpu_s``, ``analysis_cpu_s``, ``cpu_ratio``.
     """
-    experiment = memory_experiment(n_trucks, sim_s)
-    experiment = dataclasses.replace(experiment, run=dataclasses.replace(experiment.run, report=False))
     run_dir = workdir / "run"
-    cpu_start = time.process_time()
-    run_experiment(experiment, run_dir, progress=False)
-    cpu_run = time.process_time() - cpu_start
+    cpu_run = float("nan")
+    if not reuse:
+        experiment = memory_experiment(n_trucks, sim_s)
+        experiment = dataclasses.replace(experiment, run=dataclasses.replace(experiment.run, report=False))
+        cpu_start = time.process_time()
+        run_experiment(experiment, run_dir, progress=False)
+        cpu_run = time.process_time() - cpu_start
     record = read_run_record(run_dir)
+    if reuse:
+        n_trucks, sim_s = read_trucks(run_dir)["truck_id"].nunique(), record["simulated_s"]
     start, cpu_start = time.perf_counter(), time.process_time()
     summarize_run(run_dir)
     scored, cpu_scored = time.perf_counter(), time.process_time()
@@ -82,10 +92,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trucks", type=int, default=200)
     parser.add_argument("--sim-s", type=float, default=1800.0, help="simulated time")
     parser.add_argument("--keep", type=Path, help="write the run here and keep it (default: a temporary folder)")
+    parser.add_argument("--reuse", action="store_true",
+                        help="analyse the run kept in --keep again, without running it (--trucks, --sim-s: its own)")
     args = parser.parse_args(argv)
+    if args.reuse and args.keep is None:
+        parser.error("--reuse needs --keep DIR (the folder of an earlier --keep)")
     if args.keep is not None:
         args.keep.mkdir(parents=True, exist_ok=True)
-        result = bench_analysis(args.keep, args.trucks, args.sim_s)
+        result = bench_analysis(args.keep, args.trucks, args.sim_s, args.reuse)
     else:
         with tempfile.TemporaryDirectory(prefix="massgrade-analysis-") as tmp:
             result = bench_analysis(Path(tmp), args.trucks, args.sim_s)

@@ -1,4 +1,4 @@
-"""The analysis bench: its line and the sums it reports."""
+"""The analysis bench: its line, the sums it reports, and a kept run analysed again."""
 
 import math
 import re
@@ -20,3 +20,7 @@ def test_bench_analysis_times_a_small_run_and_prints_the_issues_line(tmp_path):
     line = analysis_line(result)
     assert re.fullmatch(r"analysis trucks=6 sim_s=60 loop_s=[\d.]+ analysis_s=[\d.]+ ratio=[\d.]+ "
                         r"scores_s=[\d.]+ report_s=[\d.]+ cpu_ratio=[\d.]+", line)
+    again = bench_analysis(tmp_path, reuse=True)  # the kept run analysed once more, its loop not run again
+    assert (again["trucks"], again["sim_s"], again["loop_s"], again["truck_steps"]) == (
+        6, result["sim_s"], result["loop_s"], result["truck_steps"])
+    assert again["analysis_s"] > 0 and math.isnan(again["cpu_ratio"])
