@@ -94,6 +94,8 @@ class Groups:
         Per row, its group's number (−1: a NaN key).
     index : Index
         The groups, as ``groupby(by, observed=True, sort=True).size().index``.
+    size : int
+        The number of groups.
     """
 
     def __init__(self, by: list) -> None:
