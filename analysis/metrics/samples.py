@@ -38,6 +38,7 @@ from analysis.rundir import (
     SCENARIO_DIR, StepChunks, estimate_column, expand_faults, read_experiment, read_trucks, true_column,
 )
 from analysis.metrics.errors import finite
+from analysis.metrics.group_means import Groups
 from analysis.metrics.registry import ERROR_UNITS, METRICS, POOLED_METRICS, UNIT_TAGS, percent_of_truth
 from analysis.metrics.summary import QUANTITIES, estimate_columns
 from sumo_net.fleet import read_fleet
@@ -49,6 +50,8 @@ SAMPLE_UNITS = ERROR_UNITS["relative"]
 MODE_PROBABILITY = "p_kinematic"
 #: Truck facts joined onto every step.
 TRUCK_FACTS = ("route", "truck_class", "load_kg", "mass_true_kg", "load_share")
+#: Of those, the names: categoricals of every value of the run, sorted (labels and groups agree between groups).
+NAMED_FACTS = ("route", "truck_class")
 
 
 def error_column(variant: str, quantity: str) -> str:
@@ -95,14 +98,61 @@ def select_variants(
 
 def scored_mask(steps: pd.DataFrame, warmup_s: float) -> np.ndarray:
     """True where t − t_first(truck) ≥ ``warmup_s`` (t_first: the truck's first recorded step)."""
-    start = steps.groupby("truck_id", observed=True)["t_s"].transform("min").to_numpy()
-    return steps["t_s"].to_numpy() - start >= warmup_s
+    t = steps["t_s"].to_numpy(dtype=float)
+    trucks = Groups([steps["truck_id"]])
+    start = -trucks.maxima(-t).to_numpy()[:, 0]
+    return t - start[np.maximum(trucks.ids, 0)] >= warmup_s
 
 
 def add_errors(steps: pd.DataFrame, variants: dict[str, list[str]]) -> pd.DataFrame:
     """``steps`` with one :func:`error_column` per (variant, quantity) added."""
     errors = {error_column(v, q): sample_errors(steps, v, q) for v, qs in variants.items() for q in qs}
     return steps.assign(**errors)
+
+
+class SampleSums:
+    """The per-sample terms behind :func:`accuracy_sums`, computed once and summed over any grouping of the samples.
+
+    Per (variant, quantity) the finite error, per IMM variant its mode
+    probability, per pooled metric m its term term_m(e); :meth:`table` sums
+    them per group (pandas' group sum, in row order) with the counts of
+    finite values, the samples and the distinct trucks.
+
+    Parameters
+    ----------
+    steps : DataFrame
+        Samples with ``truck_id`` and the :func:`error_column` of every (variant, quantity).
+    variants : dict
+        {variant: [quantity, ...]}.
+    """
+
+    def __init__(self, steps: pd.DataFrame, variants: dict[str, list[str]]) -> None:
+        rows = pd.RangeIndex(len(steps))
+        errors = finite(pd.DataFrame({f"{v}:{q}": steps[error_column(v, q)].to_numpy()
+                                      for v, qs in variants.items() for q in qs}, index=rows))
+        modes = pd.DataFrame({f"p:{v}": steps[estimate_column(v, MODE_PROBABILITY)].to_numpy()
+                              for v in variants if estimate_column(v, MODE_PROBABILITY) in steps.columns}, index=rows)
+        terms = pd.DataFrame({f"{name}:{pair}": METRICS[name].term(errors[pair])
+                              for name in POOLED_METRICS for pair in errors.columns}, index=rows)
+        self.counted = pd.concat([errors, modes], axis=1)
+        self.summed = pd.concat([modes, terms], axis=1)
+        trucks = steps["truck_id"].astype("category").array
+        self.truck_codes, self.n_trucks = np.asarray(trucks.codes, dtype=np.int64), len(trucks.categories)
+
+    def table(self, keys: list) -> pd.DataFrame:
+        """The sums per group of ``keys`` (named Series aligned with the samples; a NaN key leaves the sample
+        out): the table of :func:`accuracy_sums` with the keys' names as its ``by`` columns."""
+        groups = Groups(keys)
+        keyed = groups.ids >= 0
+        ids = groups.ids[keyed]
+        sums = self.summed[keyed].groupby(ids, sort=True).sum()
+        sums.index = groups.index
+        pairs = np.unique(ids * max(self.n_trucks, 1) + self.truck_codes[keyed])
+        counts = pd.DataFrame({"n_samples": np.bincount(ids, minlength=groups.size),
+                               "n_trucks": np.bincount(pairs // max(self.n_trucks, 1), minlength=groups.size)},
+                              index=groups.index)
+        table = pd.concat([counts, groups.counts(self.counted).add_prefix("n:"), sums], axis=1)
+        return table.reset_index()
 
 
 def accuracy_sums(steps: pd.DataFrame, by: list[str], variants: dict[str, list[str]]) -> pd.DataFrame:
@@ -120,21 +170,10 @@ def accuracy_sums(steps: pd.DataFrame, by: list[str], variants: dict[str, list[s
         ``n_samples``, ``n_trucks`` and per (variant, quantity) ``n:v:q``
         (finite errors) and per pooled metric m ``m:v:q`` (Σ term_m(e));
         per IMM variant ``n:p:v`` and ``p:v`` (Σp).  :func:`pooled_accuracy`
-        turns a list of them into the table.
+        turns a list of them into the table.  Several groupings of the same
+        samples: :class:`SampleSums`.
     """
-    errors = finite(pd.DataFrame({f"{v}:{q}": steps[error_column(v, q)].to_numpy()
-                                  for v, qs in variants.items() for q in qs}, index=steps.index))
-    modes = pd.DataFrame({f"p:{v}": steps[estimate_column(v, MODE_PROBABILITY)].to_numpy()
-                          for v in variants if estimate_column(v, MODE_PROBABILITY) in steps.columns},
-                         index=steps.index)
-    terms = pd.DataFrame({f"{name}:{pair}": METRICS[name].term(errors[pair])
-                          for name in POOLED_METRICS for pair in errors.columns}, index=steps.index)
-    frame = pd.concat([errors, modes, terms], axis=1).join(steps[[*by, "truck_id"]])
-    grouped = frame.groupby(list(by), observed=True, sort=True)
-    counts = grouped[[*errors.columns, *modes.columns]].count().add_prefix("n:")
-    table = pd.concat([pd.DataFrame({"n_samples": grouped.size(), "n_trucks": grouped["truck_id"].nunique()}),
-                       counts, grouped[[*modes.columns, *terms.columns]].sum()], axis=1)
-    return table.reset_index()
+    return SampleSums(steps, variants).table([steps[name] for name in by])
 
 
 def pooled_accuracy(sums: list[pd.DataFrame], by: list[str], variants: dict[str, list[str]]) -> pd.DataFrame:
@@ -237,8 +276,9 @@ def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
         Variants to read (default: every variant with a mass or slope output).
     trucks : list of str, optional
         Only these trucks (default: all; :func:`iter_scored` reads a large
-        run group by group).  ``truck_class`` is a categorical of every class
-        of the run, so labels made from it agree between groups.
+        run group by group).  ``truck_class`` and ``route`` are categoricals of
+        every class and route of the run (:data:`NAMED_FACTS`), so labels and
+        groups made from them agree between groups.
     chunks : StepChunks, optional
         The run's chunks, already opened (default: opened here).
     facts : DataFrame, optional
@@ -269,8 +309,12 @@ def read_scored(run_dir: str | Path, columns: list[str], estimators: list[str] |
     ids = steps["truck_id"].astype("category").array  # each fact looked up once per truck, then taken by code
     codes, names = np.asarray(ids.codes), ids.categories.astype(str)
     for name in TRUCK_FACTS:
-        steps[name] = facts[name].reindex(names).to_numpy()[codes]
-    steps["truck_class"] = pd.Categorical(steps["truck_class"], categories=sorted(facts["truck_class"].unique()))
+        per_truck = facts[name].reindex(names)
+        if name in NAMED_FACTS:
+            categories = sorted(facts[name].unique())
+            steps[name] = pd.Categorical.from_codes(pd.Index(categories).get_indexer(per_truck)[codes], categories)
+        else:
+            steps[name] = per_truck.to_numpy()[codes]
     return ScoredRun(run_dir, add_errors(steps, variants), variants)
 
 

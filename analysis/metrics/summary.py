@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.metrics.bootstrap import bootstrap_ci
+from analysis.metrics.group_means import Groups
 from analysis.metrics.registry import ERROR_UNITS, METRICS, group_metrics, metrics_of, pooled_rmse
 from analysis.report.document import format_number
 from analysis.rundir import (
@@ -75,44 +76,49 @@ def estimate_errors(steps: pd.DataFrame, variant: str, quantity: str) -> np.ndar
     return (estimate - steps[truth].to_numpy(dtype=float)) * scale
 
 
-def _step_shares(steps: pd.DataFrame, variant: str, names: tuple[str, ...]) -> pd.DataFrame:
+def _step_shares(steps: pd.DataFrame, variant: str, trucks: Groups, names: tuple[str, ...]) -> pd.DataFrame:
     """Per truck: the flag shares ``names`` of ``variant`` over all its recorded steps (NaN if not recorded)."""
-    ids = steps["truck_id"].array  # categorical: fast grouping
     flags = {}
     for name in names:
         column = estimate_column(variant, METRICS[name].flag)
         flags[name] = steps[column].to_numpy(dtype=float) if column in steps.columns else np.full(len(steps), np.nan)
     flags = pd.DataFrame(flags)
-    return pd.concat([METRICS[name].per_group(flags[[name]], [ids]) for name in names], axis=1)
+    return pd.concat([METRICS[name].per_group(flags[[name]], trucks) for name in names], axis=1)
 
 
-def _per_truck(frame: pd.DataFrame, error: np.ndarray, scored: np.ndarray, names: tuple[str, ...]) -> pd.DataFrame:
-    """Per truck: the error metrics ``names`` of its scored samples (a NaN estimate counts in no metric)."""
-    keep = scored & np.isfinite(error)
-    err = pd.DataFrame({"truck_id": frame["truck_id"].array, "e": error})[keep]
-    return group_metrics(err[["e"]], [err["truck_id"]], names).droplevel(1, axis=1)
+def _per_truck(steps: pd.DataFrame, variant: str, quantity: str, scored: np.ndarray, trucks: Groups,
+               names: tuple[str, ...]) -> pd.DataFrame:
+    """Per truck: the error metrics ``names`` of its scored samples (``trucks``: the scored rows' groups; a NaN
+    estimate counts in no metric; a truck without a finite scored error has no row)."""
+    errors = pd.DataFrame({"e": estimate_errors(steps, variant, quantity)[scored]})
+    table = group_metrics(errors, trucks, names).droplevel(1, axis=1)
+    return table[table["n_samples"].to_numpy() > 0]
 
 
 def _truck_rows(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict[str, str], scoring: dict,
                 metrics: tuple[str, ...] = metrics_of("summary")) -> list[pd.DataFrame]:
-    """The per-truck ``metrics`` (and the columns they derive from) of whole trucks' recorded ``steps``:
-    one table per (variant, quantity)."""
-    needed = {METRICS[name].source or name for name in metrics} | set(metrics)
+    """The per-truck ``metrics`` (and the columns they derive from, and ``n_samples``) of whole trucks' recorded
+    ``steps``: one table per (variant, quantity).
+
+    The rows are numbered by truck once (:class:`analysis.metrics.group_means.Groups`) for every variant's metrics.
+    """
+    needed = {METRICS[name].source or name for name in metrics} | set(metrics) | {"n_samples"}
     error_metrics, time_metrics, flag_metrics = (tuple(n for n in group if n in needed)
                                                  for group in (ERROR_METRICS, TIME_METRICS, FLAG_METRICS))
-    t_s, ids = steps["t_s"].to_numpy(), steps["truck_id"].array
-    start = steps.groupby("truck_id", observed=True)["t_s"].transform("min").to_numpy()
-    scored = t_s - start >= scoring["warmup_s"]
+    t_s = steps["t_s"].to_numpy(dtype=float)
+    trucks = Groups([steps["truck_id"]])
+    start = -trucks.maxima(-t_s).to_numpy()[:, 0]
+    scored = t_s - start[np.maximum(trucks.ids, 0)] >= scoring["warmup_s"]
+    scored_trucks = Groups([steps["truck_id"][scored].rename("truck_id")])
     rows = []
     for variant, quantities in variants.items():
-        shares = _step_shares(steps, variant, flag_metrics) if flag_metrics else None
+        shares = _step_shares(steps, variant, trucks, flag_metrics) if flag_metrics else None
         for quantity in quantities:
-            error = estimate_errors(steps, variant, quantity)
-            table = _per_truck(steps, error, scored, error_metrics)
+            table = _per_truck(steps, variant, quantity, scored, scored_trucks, error_metrics)
             if quantity == "mass":
-                rel = error / steps[true_column("mass_kg")].to_numpy()
+                rel = estimate_errors(steps, variant, quantity) / steps[true_column("mass_kg")].to_numpy()
                 for name in time_metrics:  # the scored trucks only
-                    table[name] = METRICS[name].over_time(t_s, ids, rel, scored, scoring).reindex(table.index)
+                    table[name] = METRICS[name].over_time(t_s, trucks, rel, scored, scoring).reindex(table.index)
             table = (table if shares is None else table.join(shares)).assign(
                 estimator=variant, kind=kinds.get(variant, variant), quantity=quantity, unit=QUANTITIES[quantity][3])
             rows.append(table.reset_index())
