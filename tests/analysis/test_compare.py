@@ -332,10 +332,18 @@ def test_run_compare_writes_csv_markdown_and_figures_to_out(two_runs, tmp_path):
     csv = pd.read_csv(tmp_path / "comparison.csv")
     assert list(csv.columns) == TABLE_COLUMNS
     assert set(csv["metric"]) == {"rmse", "p95_abs_error"} and set(csv["quantity"]) == {"slope", "mass"}
-    assert (csv["n_trucks"] == 8).all()
-    # the CSV's mean is the mean of the per-truck metric read from the runs' own summaries
+    # the trucks of both runs that every variant of the quantity estimates (paired; shift_mass has no estimate
+    # on a truck that saw too few transients in the minute)
     written_summary = pd.concat([load_summary(d) for d in two_runs])
+    per_truck = written_summary.groupby(["quantity", "run_id", "truck_id"])["estimator"].nunique()
+    variants = written_summary.groupby("quantity")["estimator"].nunique()
+    complete = per_truck == variants.reindex(per_truck.index.get_level_values(0)).to_numpy()
+    paired = complete.groupby("quantity").sum()
+    assert (csv["n_trucks"].to_numpy() == paired.loc[csv["quantity"]].to_numpy()).all()
+    assert paired["slope"] == 8 and paired["mass"] >= 6
+    # the CSV's mean is the mean of the per-truck metric read from the runs' own summaries, over those trucks
     mass = written_summary[(written_summary["quantity"] == "mass") & (written_summary["estimator"] == "ffrls")]
+    mass = mass[complete.loc["mass"].reindex(pd.MultiIndex.from_frame(mass[["run_id", "truck_id"]])).to_numpy()]
     row = csv[(csv["quantity"] == "mass") & (csv["metric"] == "rmse") & (csv["estimator"] == "ffrls")].iloc[0]
     assert row["mean"] == pytest.approx(mass["rmse_pct"].mean(), rel=1e-9)
     markdown = (tmp_path / "comparison.md").read_text()
