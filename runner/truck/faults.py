@@ -204,6 +204,10 @@ class FaultInjector:
         self.remaining_s_ = np.zeros((n, n_slots))
         self.held_ = np.full((n, n_slots), np.nan)
         self._starts = [np.array(s.times_s) for s in self.specs]
+        self._rated = np.array([i for i, s in enumerate(self.specs) if s.rate_per_h > 0], dtype=np.int64)
+        self._rates_per_h = np.array([self.specs[i].rate_per_h for i in self._rated])
+        self._rated_durations_s = np.array([self.specs[i].duration_s for i in self._rated])
+        self._bursts = {i: column for column, i in enumerate(i for i, s in enumerate(self.specs) if s.kind == "burst")}
 
     def assign(self, slots: np.ndarray, truck_ids: list[str]) -> None:
         """New trucks in ``slots``: decide which specs hit them and reset their fault state."""
@@ -232,37 +236,51 @@ class FaultInjector:
             Per spec label, which slots had that fault active this step (truth).
         """
         active = frame.active
-        dt = frame.dt_s
         np.copyto(self.depart_s_, t, where=active & np.isnan(self.depart_s_))
-        since = t - self.depart_s_
+        on = self._events_on(t, frame.dt_s, active)
+        noise = None
         flags: dict[str, np.ndarray] = {}
         for i, spec in enumerate(self.specs):
-            length = max(spec.duration_s, dt)
-            if spec.rate_per_h > 0:
-                start = uniforms(self.key_, self.sample_, np.array([1000 + i], dtype=np.uint64))[:, 0]
-                running = self.remaining_s_[i] > _TIME_TOL
-                begin = ~running & (start < spec.rate_per_h * dt / 3600.0)
-                remaining = np.where(begin, length, self.remaining_s_[i])
-                on = remaining > _TIME_TOL
-                np.copyto(self.remaining_s_[i], np.maximum(remaining - dt, 0.0), where=active)
-            else:
-                offset = since[:, None] - self._starts[i][None, :]
-                on = ((offset >= -_TIME_TOL) & (offset < length - _TIME_TOL)).any(axis=1)
-            on &= active & self.selected_[i]
-            flags[spec.label] = on
+            flags[spec.label] = on[i]
             values = getattr(frame, spec.signal)
             if spec.kind == "stuck":
-                held = np.where(on, self.held_[i], values)
+                held = np.where(on[i], self.held_[i], values)
                 np.copyto(self.held_[i], held, where=active)
                 values[:] = held
-            elif not on.any():
+            elif not on[i].any():
                 continue
             elif spec.kind == "outlier":
-                np.add(values, spec.magnitude, out=values, where=on)
+                np.add(values, spec.magnitude, out=values, where=on[i])
             elif spec.kind == "burst":
-                noise = normals(self.key_, self.sample_, np.array([2000 + i], dtype=np.uint64))[:, 0]
-                np.add(values, spec.sigma * noise, out=values, where=on)
+                if noise is None:
+                    channels = np.array([2000 + j for j in self._bursts], dtype=np.uint64)
+                    noise = normals(self.key_, self.sample_, channels)
+                np.add(values, spec.sigma * noise[:, self._bursts[i]], out=values, where=on[i])
             else:  # dropout
-                values[on] = np.nan
+                values[on[i]] = np.nan
         self.sample_ += active.astype(np.uint64)
         return flags
+
+    def _events_on(self, t: float, dt: float, active: np.ndarray) -> np.ndarray:
+        """(n_specs, N): which specs' events cover this sample, for the trucks on the road they select.
+
+        The rate events of every spec are drawn in one pass (one uniform per
+        spec and truck, channel ``1000 + spec index``) and advance their
+        remaining time by ``dt`` where the truck is active.
+        """
+        on = np.zeros((len(self.specs), self.n_slots), dtype=bool)
+        rated = self._rated
+        if rated.size:
+            start = uniforms(self.key_, self.sample_, (1000 + rated).astype(np.uint64)).T
+            remaining = self.remaining_s_[rated]
+            begin = (remaining <= _TIME_TOL) & (start < self._rates_per_h[:, None] * dt / 3600.0)
+            remaining = np.where(begin, np.maximum(self._rated_durations_s, dt)[:, None], remaining)
+            on[rated] = remaining > _TIME_TOL
+            self.remaining_s_[rated] = np.where(active, np.maximum(remaining - dt, 0.0), self.remaining_s_[rated])
+        since = t - self.depart_s_
+        for i, spec in enumerate(self.specs):
+            if spec.times_s:
+                offset = since[:, None] - self._starts[i][None, :]
+                on[i] = ((offset >= -_TIME_TOL) & (offset < max(spec.duration_s, dt) - _TIME_TOL)).any(axis=1)
+        on &= active & self.selected_
+        return on

@@ -15,8 +15,9 @@ from runner.bench.soak import (
 
 
 def test_positive_definite_of_scalars_2x2_and_full_matrices():
-    full = np.stack([np.eye(3), np.diag([1.0, -1.0, 1.0]), np.full((3, 3), np.nan)], axis=-1)
-    assert positive_definite((full,)).tolist() == [True, False, False]
+    asymmetric = np.eye(3) + np.triu(np.full((3, 3), 0.1), 1)
+    full = np.stack([np.eye(3), np.diag([1.0, -1.0, 1.0]), np.full((3, 3), np.nan), asymmetric])
+    assert positive_definite((full,)).tolist() == [True, False, False, False]
     assert positive_definite((np.array([1.0, 0.0, -1.0, np.nan]),)).tolist() == [True, False, False, False]
     p00, p01, p11 = np.array([2.0, 1.0, 1.0, np.inf]), np.array([1.0, 1.0, 0.0, 0.0]), np.array([1.0, 1.0, 1.0, 1.0])
     assert positive_definite((p00, p01, p11)).tolist() == [True, False, True, False]
@@ -34,8 +35,8 @@ def test_the_checker_counts_a_nan_estimate_and_a_covariance_that_is_not_positive
     estimator.reset(np.arange(3))
     found = covariances(estimator)
     assert found, "the IMM filter holds covariances"
-    name, parts = next(iter(found.items()))
-    parts[0][..., 1] = -1.0  # truck 1's covariance is no longer positive definite
+    name, attributes = next(iter(found.items()))
+    getattr(estimator, attributes[0])[..., 1] = -1.0  # truck 1's covariance is no longer positive definite
     loop = SimpleNamespace(slots=SimpleNamespace(active=np.array([True, True, False])),
                            components=SimpleNamespace(bank=SimpleNamespace(estimators_={"v": estimator})))
     checker = SoakChecker(step_s=0.1, marks_s=(0.1, 0.2))
