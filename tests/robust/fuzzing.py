@@ -22,6 +22,7 @@ from __future__ import annotations
 import copy
 import datetime
 import math
+import re
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -32,6 +33,8 @@ from hypothesis import strategies as st
 #: Examples per reader in ``make test`` and in the ``slow`` tests.
 FAST_EXAMPLES = 300
 SLOW_EXAMPLES = 10_000
+#: How a reader says that a table lacks a required key (the key in quotes).
+_MISSING_KEY = re.compile(r"missing (?:\w+ )?key '([^']*)'")
 #: A mutation that removes the key instead of setting it.
 DELETE = object()
 
@@ -128,12 +131,16 @@ def renderings(value: Any) -> set[str]:
 
 
 def valid_or_named_error(read: Callable[[], Any], source: str | tuple[str, ...], changes: Sequence[tuple[tuple, Any]],
-                         error: type[Exception] = ValueError) -> Any:
+                         error: type[Exception] = ValueError, document: dict | None = None) -> Any:
     """``read()``'s result, or None after checking that its ``error`` names ``source``, a changed key and its value.
 
     ``source`` may be a tuple of the names that each identify the input.
     A change that deleted a key is named by its key alone; a change whose
-    value is a table or an array by its key and any of its elements.
+    value is a table or an array by its key and any of its elements.  Given
+    the changed ``document`` that was read, a change that made a table lacking
+    a required key (setting one key of a table the document did not have) is
+    named by the table's name and ``missing ... key '<k>'`` for a key ``<k>``
+    that the table at the changed path really lacks.
     Any exception other than ``error`` propagates (the property fails).
     """
     try:
@@ -143,7 +150,8 @@ def valid_or_named_error(read: Callable[[], Any], source: str | tuple[str, ...],
         assert "\n" not in message.strip(), f"not one line: {message!r}"
         sources = (source,) if isinstance(source, str) else source
         assert any(name in message for name in sources), f"does not name the file {source!r}: {message!r}"
-        named = [path for path, value in changes if _names(message, path, value)]
+        named = [path for path, value in changes
+                 if _names(message, path, value) or _names_missing_key(message, path, document)]
         assert named, f"names no changed key with its value ({[(p, v) for p, v in changes]!r}): {message!r}"
         return None
 
@@ -155,6 +163,20 @@ def _names(message: str, path: tuple, value: Any) -> bool:
     if value is DELETE or any(r in message for r in renderings(value)):
         return True
     return isinstance(value, (dict, list)) and "missing" in message  # a table lacking a required key
+
+
+def _names_missing_key(message: str, path: tuple, document: dict | None) -> bool:
+    """The message names the table at ``path[:-1]`` of ``document`` and a required key that table lacks."""
+    if document is None or len(path) < 2 or isinstance(path[-2], int) or path[-2] not in message:
+        return False
+    table = document
+    try:
+        for part in path[:-1]:
+            table = table[part]
+    except (KeyError, IndexError, TypeError):
+        return False
+    missing = _MISSING_KEY.search(message)
+    return isinstance(table, dict) and missing is not None and missing.group(1) not in table
 
 
 def key_paths(table: dict, prefix: tuple = ()) -> list[tuple]:

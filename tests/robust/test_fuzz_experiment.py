@@ -51,7 +51,8 @@ PATHS = experiment_paths(BASE)
 
 def _check_experiment(changes, base: Path) -> None:
     document = apply(BASE, changes)
-    experiment = valid_or_named_error(lambda: parse_experiment(document, SOURCE, base), SOURCE, changes)
+    experiment = valid_or_named_error(lambda: parse_experiment(document, SOURCE, base), SOURCE, changes,
+                                      document=document)
     if experiment is not None:  # what `massgrade run` computes right after reading it
         assert experiment.run.n_steps >= 1
         assert experiment.run_id and experiment.config_hash
@@ -60,6 +61,21 @@ def _check_experiment(changes, base: Path) -> None:
 @pytest.mark.parametrize("budget", budgets())
 def test_experiment_document(budget, tmp_path):
     run_property(budget, mutations(PATHS), lambda changes: _check_experiment(changes, tmp_path))
+
+
+def test_a_table_made_by_one_key_is_named_with_the_key_it_lacks(tmp_path):
+    changes = [(("fleet", "driver", "accel_mps2"), 3.0)]
+    document = apply(BASE, changes)
+    with pytest.raises(AssertionError, match="names no changed key"):  # without the document: only the value counts
+        _check_named(document, changes, tmp_path, None)
+    _check_named(document, changes, tmp_path, document)
+    wrong = apply(document, [(("fleet", "driver", "decel_mps2"), 1.0)])  # not missing there: the message is wrong
+    with pytest.raises(AssertionError, match="names no changed key"):
+        _check_named(document, changes, tmp_path, wrong)
+
+
+def _check_named(document: dict, changes: list, base: Path, given: dict | None) -> None:
+    valid_or_named_error(lambda: parse_experiment(document, SOURCE, base), SOURCE, changes, document=given)
 
 
 def test_the_issue_cases_name_file_key_and_value(tmp_path):
@@ -97,8 +113,9 @@ def test_experiment_file_written_from_fuzzed_values(budget, tmp_path):
     small_paths = experiment_paths(SMALL)
 
     def check(changes):
-        path.write_text(toml_text(apply(SMALL, changes)), encoding="utf-8")
-        valid_or_named_error(lambda: load_experiment(path), str(path), changes)
+        document = apply(SMALL, changes)
+        path.write_text(toml_text(document), encoding="utf-8")
+        valid_or_named_error(lambda: load_experiment(path), str(path), changes, document=document)
 
     run_property(budget, mutations(small_paths), check)
 
