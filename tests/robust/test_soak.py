@@ -10,8 +10,10 @@ import pytest
 from estimators.frame import MAP_SIGNALS, SIGNALS
 from estimators.registry import create
 from runner.bench.soak import (
-    MAX_RSS_GROWTH, SoakChecker, covariances, figures, positive_definite, soak, soak_faults,
+    CHUNK_SPAN_S, MAX_RSS_GROWTH, SoakChecker, covariances, figures, positive_definite, soak, soak_experiment,
+    soak_faults,
 )
+from runner.experiment.schema import load_experiment
 
 
 def test_positive_definite_of_scalars_2x2_and_full_matrices():
@@ -39,7 +41,8 @@ def test_the_checker_counts_a_nan_estimate_and_a_covariance_that_is_not_positive
     getattr(estimator, attributes[0])[..., 1] = -1.0  # truck 1's covariance is no longer positive definite
     loop = SimpleNamespace(slots=SimpleNamespace(active=np.array([True, True, False])),
                            components=SimpleNamespace(bank=SimpleNamespace(estimators_={"v": estimator})))
-    checker = SoakChecker(step_s=0.1, marks_s=(0.1, 0.2))
+    lines = []
+    checker = SoakChecker(step_s=0.1, marks_s=(0.1, 0.2), sample_every_s=0.1, log=lines.append)
     checker(loop, {"v": {"slope_rad": np.array([np.nan, 0.0, 0.0]), "reset": np.zeros(3, bool)}})
     assert checker.nan_estimates == 0  # truck 0 not yet supported since it entered
     estimates = {"v": {"slope_rad": np.array([np.nan, np.nan, np.nan]), "reset": np.array([False, False, True])}}
@@ -47,6 +50,15 @@ def test_the_checker_counts_a_nan_estimate_and_a_covariance_that_is_not_positive
     assert checker.nan_estimates == 1  # truck 1, finite before; truck 0 never was; truck 2 is not on the road
     assert checker.non_positive_definite >= 1 and checker.truck_steps == 4
     assert any(f"v.{name} not SPD" in example for example in checker.examples)
+    assert len(checker.rss_samples) == len(lines) == 2 and lines[-1].startswith("t=0s truck_steps=4 nan_estimates=1")
+    assert all(peak >= 1e6 for _, _, peak in checker.rss_samples) and set(checker.rss_marks) == {0.1, 0.2}
+
+
+def test_a_chunk_covers_at_most_a_quarter_hour_so_both_row_buffers_are_used_in_the_first_hour():
+    small, large = soak_experiment(50, 7200.0), soak_experiment(500, 7200.0)
+    recorded_s = small.run.step_s * small.run.record_every
+    assert small.run.rows_per_chunk == 50 * round(CHUNK_SPAN_S / recorded_s) and CHUNK_SPAN_S <= 900.0
+    assert large.run.rows_per_chunk == load_experiment(None).run.rows_per_chunk  # 500 rows/s: 250,000 in 500 s
 
 
 @pytest.mark.sumo
