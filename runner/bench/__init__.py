@@ -11,9 +11,13 @@
 from runner.bench.analysis import analysis_line, bench_analysis
 from runner.bench.loop import TRUCKS_PER_LOOP
 from runner.bench.memory import measure, memory_experiment
-from runner.bench.soak import MAX_RSS_GROWTH, SoakChecker, covariances, figures, positive_definite, soak, soak_faults
+from runner.bench.soak import (
+    CHUNK_SPAN_S, MAX_RSS_GROWTH, SoakChecker, covariances, figures, positive_definite, soak, soak_experiment,
+    soak_faults,
+)
 
 __all__ = [
-    "MAX_RSS_GROWTH", "TRUCKS_PER_LOOP", "SoakChecker", "analysis_line", "bench_analysis", "covariances", "figures",
-    "measure", "memory_experiment", "positive_definite", "soak", "soak_faults",
+    "CHUNK_SPAN_S", "MAX_RSS_GROWTH", "TRUCKS_PER_LOOP", "SoakChecker", "analysis_line", "bench_analysis",
+    "covariances", "figures", "measure", "memory_experiment", "positive_definite", "soak", "soak_experiment",
+    "soak_faults",
 ]
