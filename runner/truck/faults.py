@@ -98,7 +98,7 @@ class FaultSpec:
             if not (_is_number(getattr(self, number)) and math.isfinite(getattr(self, number))):
                 bad(number, "is not a finite number")
         if bool(self.times_s) == (self.rate_per_h > 0):
-            bad("times_s", "and 'rate_per_h': give exactly one of them (rate > 0)")
+            bad("times_s", f"and 'rate_per_h' = {self.rate_per_h!r}: give exactly one of them (rate > 0)")
         if self.rate_per_h < 0:
             bad("rate_per_h", "must be >= 0")
         if any(not math.isfinite(x) or x < 0 for x in self.times_s):
