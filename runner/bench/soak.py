@@ -7,7 +7,8 @@ the frame present) and, on every signal of the frame, all four fault kinds at
 :data:`FAULT_RATE_PER_H` events per hour of driving each (outliers of
 :data:`SIGNAL_SCALE`, bursts of a third of it for 2 s, 2 s dropouts, 3 s
 stuck values).  Steps are recorded one in :data:`RECORD_EVERY` (the checks run
-on every step) and checkpointed as in a normal run.
+on every step), in chunks of at most :data:`CHUNK_SPAN_S` of simulated time
+(:func:`soak_experiment`), and checkpointed as in a normal run.
 
 Checked on every step (:class:`SoakChecker`, the ``on_step`` hook of
 :func:`runner.sim.loop.simulate`), over the trucks on the road:
@@ -18,7 +19,7 @@ Checked on every step (:class:`SoakChecker`, the ``on_step`` hook of
   may report NaN until information supports an estimate, e.g. ``joint_ekf``);
   a truck entering a slot starts unsupported again;
 * **covariances**: every covariance an estimator holds — a scalar ``P_``, a full
-  (k, k, N) matrix ``P_`` (positive definite: all eigenvalues > 0), or
+  (k, k, N) matrix ``P_`` (symmetric to :data:`SYMMETRY_TOL`, all eigenvalues > 0), or
   the components ``<X>00_``, ``<X>01_``, ``<X>11_`` of a symmetric 2×2 matrix
   (symmetric by construction: one off-diagonal element is stored) — must be
   positive definite and finite: p > 0, or p00 > 0 and p00·p11 − p01² > 0;
@@ -26,8 +27,9 @@ Checked on every step (:class:`SoakChecker`, the ``on_step`` hook of
   of the first half of the simulated time and at the end; its growth from
   the first half (hour) to the second must stay below :data:`MAX_RSS_GROWTH`.
 
-The output ends with one line of ``key=value`` figures and ``PASS`` / ``FAIL``;
-exit 0 on PASS, 1 on FAIL.
+Every 600 simulated seconds a progress line gives the counts so far and the
+current and peak RSS.  The output ends with one line of ``key=value`` figures
+and ``PASS`` / ``FAIL``; exit 0 on PASS, 1 on FAIL.
 """
 
 from __future__ import annotations
