@@ -151,7 +151,8 @@ class FleetSpec:
         classes = _weights(data.get("classes", dict(cls.class_shares)), f"{source}: classes")
         for name in classes:
             if name not in TRUCK_CLASSES:
-                raise ValueError(f"{source}: classes: unknown truck class {name!r} (known: {', '.join(TRUCK_CLASSES)})")
+                raise ValueError(f"{source}: classes: unknown truck class {name!r} (= {classes[name]!r}; known: "
+                                 f"{', '.join(TRUCK_CLASSES)})")
         mode, values = _load(data.get("load", "uniform"), classes, source)
         routes = data.get("routes")
         route_weights = None if routes is None else tuple(_weights(routes, f"{source}: routes").items())
@@ -178,7 +179,7 @@ def _weights(value: object, where: str) -> dict[str, float]:
         raise ValueError(f"{where}: expected a table name -> weight, got {value!r}")
     for key, weight in value.items():
         if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not weight >= 0:
-            raise ValueError(f"{where}: {key} = {weight!r} must be a non-negative number")
+            raise ValueError(f"{where}: {key!r} = {weight!r} must be a non-negative number")
     if not sum(value.values()) > 0:
         raise ValueError(f"{where}: weights {value!r} sum to zero")
     return {k: float(v) for k, v in value.items()}

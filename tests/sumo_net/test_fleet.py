@@ -60,7 +60,7 @@ def test_route_file_round_trip(tmp_path):
         ({"trucks": 3}, "unknown key 'trucks'"),
         ({"n_trucks": 0}, "n_trucks = 0"),
         ({"classes": {"bus": 1}}, "unknown truck class 'bus'"),
-        ({"classes": {"rigid_6t": -1}}, "rigid_6t = -1"),
+        ({"classes": {"rigid_6t": -1}}, "'rigid_6t' = -1"),
         ({"load": {"kg": [-100]}}, "load.kg value -100 is negative"),
         ({"load": {"kg": [6000]}}, "load.kg value 6000 is above the max payload of rigid_6t"),
         ({"load": {"fraction": [1.5]}}, "load.fraction value 1.5 is above 1"),
