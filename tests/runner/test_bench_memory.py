@@ -23,7 +23,9 @@ def test_measure_reports_the_childs_run_and_a_peak_above_every_sample(tmp_path):
     assert result["returncode"] == 0
     assert 0 < result["truck_steps"] <= 20 * 200
     sampled = max(result["recording_bytes"], result["scoring_bytes"], result["report_bytes"])
-    assert 50e6 < sampled <= result["peak_rss_bytes"] < 2e9  # kernel peak (KiB → bytes) ≥ any VmRSS sample
+    # the kernel's peak (KiB → bytes) is at least every VmRSS sample, up to the per-thread RSS counters Linux syncs
+    # every 64 page faults (64 pages a thread: a sample can run a few hundred KiB ahead of the recorded peak)
+    assert 50e6 < sampled <= result["peak_rss_bytes"] + 2**20 and result["peak_rss_bytes"] < 2e9
     assert (tmp_path / "run" / "report.md").is_file()  # the measured run ends with its report
     assert 0 < result["loop_s"] < result["wall_s"] and result["scoring_s"] >= 0 and result["report_s"] > 0
     assert result["loop_s"] + result["scoring_s"] + result["report_s"] <= result["wall_s"]
