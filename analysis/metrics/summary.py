@@ -153,7 +153,8 @@ def score_steps(steps: pd.DataFrame, variants: dict[str, list[str]], kinds: dict
     trucks : DataFrame
         The run's truck table indexed by ``vehicle_id``.
     metrics : tuple of str, optional
-        The summary metrics to compute (default all); the others are NaN.
+        The summary metrics to compute (default all; ``n_samples`` always, as it decides which trucks have a
+        row); the others are NaN.
 
     Returns
     -------

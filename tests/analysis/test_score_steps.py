@@ -40,6 +40,7 @@ def test_a_metric_subset_equals_the_full_scoring_and_leaves_the_others_nan():
     for column in ("rmse", "rmse_pct"):
         assert np.array_equal(subset[column].to_numpy(float), full[column].to_numpy(float), equal_nan=True)
     assert full["rmse"].notna().all() and full.loc[full["quantity"] == "mass", "rmse_pct"].notna().all()
-    others = [name for name in metrics_of("summary") if name not in ("rmse", "rmse_pct")]
+    # n_samples is always scored: it decides which trucks have a row
+    others = [name for name in metrics_of("summary") if name not in ("rmse", "rmse_pct", "n_samples")]
     assert others and full[others].notna().any().any()
     assert subset[others].isna().all().all()

@@ -268,13 +268,17 @@ def test_summary_has_the_issue_columns_and_one_row_per_truck_estimator_quantity(
     assert set(required) <= set(summary.columns)
     assert not summary.duplicated(["truck_id", "estimator", "quantity"]).any()
     quantities = {"mass": "mass_kg", "slope": "slope_rad"}
-    expected = {
+    truck_ids = base_steps["truck_id"].astype(str)
+    since = base_steps["t_s"] - base_steps.groupby(truck_ids)["t_s"].transform("min")
+    scored = since >= experiment.scoring.warmup_s
+    expected = {  # a row per truck with a finite scored estimate (shift_mass has none on a truck with few transients)
         (truck, variant.name, quantity)
         for variant in experiment.estimators
         for quantity, output in quantities.items()
         if output in create(variant.kind, **variant.params).outputs
-        for truck in base_steps["truck_id"].astype(str).unique()
+        for truck in truck_ids[scored & base_steps[f"{variant.name}.{output}"].notna()].unique()
     }
+    assert len(expected) > 0.9 * len(experiment.estimators) * truck_ids.nunique()
     assert set(zip(summary["truck_id"], summary["estimator"], summary["quantity"])) == expected
     assert (summary["run_id"] == experiment.run_id).all()
     assert set(summary.loc[summary["quantity"] == "mass", "unit"]) == {"kg"}
