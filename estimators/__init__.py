@@ -18,8 +18,9 @@ from estimators.exports import lazy_exports
 __all__ = [
     "CHECKS", "ENTRY_POINT_GROUP", "FLAGS", "FLAG_OUTPUTS", "GRAVITY", "MAP_AIDED", "MAP_SIGNALS", "OPTIONAL_SIGNALS",
     "PRESETS", "REGISTRY", "REQUIRED", "SIGNALS", "SLOPE_FILTER_KINDS", "TORQUE_BALANCE_SIGNALS", "TRUE_MASS",
-    "TUNED_IMM", "TUNED_SLOPE", "VARIANT_KEYS", "VEHICLE_FIELDS", "Estimator", "EstimatorBank", "EstimatorCheckError",
-    "Frame", "FrameFeatures", "Kind", "PluginError", "SyntheticLog", "VariantSpec", "VehicleParams", "aero_drag",
+    "TUNED_IMM", "TUNED_SLOPE", "VARIANT_KEYS", "VEHICLE_FIELDS", "WITHHELD_OUTPUTS", "Estimator", "EstimatorBank",
+    "EstimatorCheckError", "Frame", "FrameFeatures", "Kind", "PluginError", "SyntheticLog", "VariantSpec",
+    "VehicleParams", "aero_drag",
     "all_finite", "axle_side_forces", "check_estimator", "cornering_drag", "coupled_log", "create", "default_variants",
     "estimator_class", "grade_resistance", "installed_kind_names", "is_import_path", "lateral_velocity", "lazy_exports",
     "longitudinal_acceleration", "paper_truck", "plugin_dirs", "preset_params", "preset_variants", "presets_of",
@@ -34,8 +35,8 @@ __getattr__, __dir__ = lazy_exports(__name__, __all__, {
         "validate_variants",
     ),
     "estimators.base": (
-        "FLAG_OUTPUTS", "TORQUE_BALANCE_SIGNALS", "Estimator", "all_finite", "require", "require_pair",
-        "supported_quantities",
+        "FLAG_OUTPUTS", "TORQUE_BALANCE_SIGNALS", "WITHHELD_OUTPUTS", "Estimator", "all_finite", "require",
+        "require_pair", "supported_quantities",
     ),
     "estimators.features": ("FrameFeatures", "remember_wheel_speed"),
     "estimators.frame": (

@@ -34,6 +34,11 @@ Output vocabulary
 ``lateral_assumed``       bool: the step's model took the turning terms
                           (v_y r_z, cornering drag) as zero for want of yaw
                           rate, steering angle or lateral constants
+``mass_withheld``         bool: the estimator's report rule withheld the mass
+                          estimate and its variance (NaN): the information
+                          gathered does not support it
+``slope_withheld``        bool: the same for the slope estimate
+``offset_withheld``       bool: the same for the offset estimate
 ========================  ==================================================
 
 Every array has shape (N,) and is a **fresh array** (a copy of the state),
@@ -71,6 +76,9 @@ OUTPUT_KEYS: dict[str, str] = {
     "gated": "a present measurement was rejected by supervision or chi-square gating",
     "reset": "the divergence monitor re-initialised the slope filter from this step's measurement",
     "lateral_assumed": "the step's model took the turning terms as zero (no yaw rate, steering or lateral constants)",
+    "mass_withheld": "the report rule withheld the mass estimate and its variance (NaN): too little information",
+    "slope_withheld": "the report rule withheld the slope estimate and its variance (NaN): too little information",
+    "offset_withheld": "the report rule withheld the offset estimate and its variance (NaN): too little information",
 }
 #: Each quantity's estimate outputs: NaN where the frame signals give that quantity no support (``requires``).
 QUANTITY_OUTPUTS: dict[str, tuple[str, ...]] = {"mass": ("mass_kg", "mass_var_kg2"),
@@ -78,7 +86,11 @@ QUANTITY_OUTPUTS: dict[str, tuple[str, ...]] = {"mass": ("mass_kg", "mass_var_kg
 #: The signals every truck's CAN bus carries that the torque balance needs (a kind's ``requires``).
 TORQUE_BALANCE_SIGNALS = ("engine_torque_Nm", "gear_ratio", "wheel_speed_mps")
 #: The outputs that are bool arrays (the others are float64).
-FLAG_OUTPUTS = ("updated", "gated", "reset", "lateral_assumed")
+FLAG_OUTPUTS = ("updated", "gated", "reset", "lateral_assumed", "mass_withheld", "slope_withheld", "offset_withheld")
+#: Each ``<quantity>_withheld`` flag and the outputs it declares NaN by design on the steps it is set.
+WITHHELD_OUTPUTS: dict[str, tuple[str, ...]] = {"mass_withheld": ("mass_kg", "mass_var_kg2"),
+                                                "slope_withheld": ("slope_rad", "slope_var_rad2"),
+                                                "offset_withheld": ("offset_mps2", "offset_var_m2ps4")}
 
 
 class Estimator(ABC):

@@ -30,7 +30,8 @@ enters the mass 1:1 (:mod:`estimators.joint.calibration` learns it over trips).
 Reported estimates are NaN where no information supports them: a
 quantity whose posterior standard deviation exceeds ``support_ratio`` times
 its prior one (never updated, or the support has decayed), and the offset
-of a slot without an accelerometer.
+of a slot without an accelerometer; ``mass_withheld``, ``slope_withheld``
+and ``offset_withheld`` flag those steps.
 """
 
 from __future__ import annotations
@@ -96,8 +97,7 @@ class JointEKF(Estimator):
     requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"mass": TORQUE_BALANCE_SIGNALS,
                                                              "slope": TORQUE_BALANCE_SIGNALS}
     outputs = ("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2", "offset_var_m2ps4",
-               "updated", "gated",
-               "lateral_assumed")
+               "updated", "gated", "lateral_assumed", "mass_withheld", "slope_withheld", "offset_withheld")
 
     def __init__(self, process_noise=DEFAULT_PROCESS_NOISE, measurement_noise=DEFAULT_MEASUREMENT_NOISE,
                  gate=DEFAULT_GATE, accel_input_std: float = 0.05, initial_mass_kg: float = 12000.0,
@@ -214,7 +214,11 @@ class JointEKF(Estimator):
         return self._outputs(speed_ok | accel_ok, speed_rejected | accel_rejected, filtered & law.lateral_assumed)
 
     def _outputs(self, updated: np.ndarray, gated: np.ndarray, assumed: np.ndarray) -> dict[str, np.ndarray]:
-        """The reported estimates, NaN where unsupported (module docstring)."""
+        """The reported estimates, NaN where unsupported (module docstring), and the ``<quantity>_withheld`` flags.
+
+        A flag is set where the posterior variance exceeds its limit; a NaN variance (which no step should
+        produce) reports NaN with the flag clear.
+        """
         var = self.P_[np.arange(4), np.arange(4)]
         limit = (self.support_ratio * self.prior_std) ** 2
         theta = self.x_[THETA]
@@ -230,4 +234,7 @@ class JointEKF(Estimator):
             "updated": updated,
             "gated": gated,
             "lateral_assumed": assumed,
+            "mass_withheld": var[THETA] > limit[THETA],
+            "slope_withheld": var[BETA] > limit[BETA],
+            "offset_withheld": var[OFFSET] > limit[OFFSET],
         }

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from estimators.base import Estimator
+from estimators.base import FLAG_OUTPUTS, Estimator
 from estimators.joint import CalibratedJointEKF, JointEKF
 from estimators.joint.law import MASS_SCALE_KG
 from estimators.kernels.inputs import RowInputs, kernel_array
@@ -207,8 +207,7 @@ def _joint_params(est: JointEKF) -> tuple[float, ...]:
 
 
 def _run_joint(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
-    out = _outputs(("mass_kg", "mass_var_kg2", "slope_rad", "slope_var_rad2", "offset_mps2", "offset_var_m2ps4",
-                    "updated", "gated", "lateral_assumed"), (*_FLAGS, "lateral_assumed"), (len(params), inputs.n_rows))
+    out = _outputs(JointEKF.outputs, FLAG_OUTPUTS, (len(params), inputs.n_rows))
     law = inputs.joint_law
     spread = inputs.dt[None, :] * params[:, JOINT_PARAMS.index("accel_input_std"), None]
     # (Δt σ_in)² with pow (an array exponent), as the reference's float ** 2; squaring differs in the last bit

@@ -154,7 +154,8 @@ def joint_step(x, P, scratch, p, law, speed, dt, kinematic_noise, pairwise):
 @njit
 def joint_rows(state, params, slots, dt, active, speed, mode, force, m_rot, aero, rolling, yaw, corner, accel,
                pitch, assumed, kinematic_noise, out_mass, out_mass_var, out_slope, out_slope_var, out_offset,
-               out_offset_var, out_updated, out_gated, out_assumed):
+               out_offset_var, out_updated, out_gated, out_assumed, out_withheld_mass, out_withheld_slope,
+               out_withheld_offset):
     """Step rows of the joint EKFs of ``params`` (V, len(JOINT_PARAMS)), state (V, 20 or 22, S)."""
     pairwise = state.shape[2] == 1
     x, P, scratch = np.empty(4), np.empty((4, 4)), np.empty((4, 4))
@@ -186,6 +187,9 @@ def joint_rows(state, params, slots, dt, active, speed, mode, force, m_rot, aero
                     for k in range(4):
                         xs[_P + 4 * i + k] = P[i, k]
             store_outputs(xs, p, j, r, out_mass, out_mass_var, out_slope, out_slope_var, out_offset, out_offset_var)
+            out_withheld_mass[j, r] = xs[_P + 15] > p[13]
+            out_withheld_slope[j, r] = xs[_P + 5] > p[11]
+            out_withheld_offset[j, r] = xs[_P + 10] > p[12]
             out_updated[j, r] = updated
             out_gated[j, r] = gated
             out_assumed[j, r] = filtered and assumed[r]

@@ -46,8 +46,8 @@ Counted events are combined by bias-compensated weighted least squares: with the
 where :math:`s_{\varphi\varphi} = \sum c_w^2 \sigma_{a,w}^2` and
 :math:`s_{\varphi y} = \sum c_w^2 m_{rot,w} \sigma_{a,w}^2` remove the errors-in-variables bias of the
 noisy accelerations (E[φ̂²] = φ² + s_φφ, E[φ̂ ŷ] = m φ² − s_φy).  Consecutive events share blocks, so
-1/A understates the variance.  The estimate is reported (else NaN) once ``min_events`` events counted and
-√(1/A) ≤ ``max_relative_std`` · m̂.
+1/A understates the variance.  The estimate is reported (else NaN, and ``mass_withheld`` set) once
+``min_events`` events counted and √(1/A) ≤ ``max_relative_std`` · m̂.
 
 Assumptions: a straight road (no turning terms); the samples of a shift within ``shift_edge_s`` of its
 start are left out (the torque ramps down and the clutch opens); the clutch is closed when the engine
@@ -125,7 +125,7 @@ class ShiftMass(Estimator):
     """
 
     quantity = "mass"
-    outputs = ("mass_kg", "mass_var_kg2", "updated", "gated")
+    outputs = ("mass_kg", "mass_var_kg2", "updated", "gated", "mass_withheld")
     requires: ClassVar[Mapping[str, tuple[str, ...]]] = {"mass": TORQUE_BALANCE_SIGNALS}
 
     def __init__(self, block_s: float = 1.5, shift_edge_s: float = 0.1, min_snr: float = 1.0,
@@ -223,7 +223,10 @@ class ShiftMass(Estimator):
         full = active & (self.regime_ != NO_BLOCK) & (self.n_ * frame.dt_s >= self.block_s - 1e-9)
         updated |= self._close_blocks(full, frame.dt_s)
         mass, var = self.estimate()
-        return {"mass_kg": mass, "mass_var_kg2": var, "updated": updated, "gated": sample["gated"]}
+        with np.errstate(invalid="ignore", divide="ignore"):
+            withheld = self._withheld(self.moment_ / self.info_)
+        return {"mass_kg": mass, "mass_var_kg2": var, "updated": updated, "gated": sample["gated"],
+                "mass_withheld": withheld}
 
     def _add_sample(self, frame: Frame, sample: dict[str, np.ndarray], usable: np.ndarray) -> None:
         """Add the usable slots' sample to their block in progress (starting one where there is none)."""
@@ -290,11 +293,16 @@ class ShiftMass(Estimator):
         self.events_[counts] += 1.0
         return counts
 
-    def _supported(self, mass: np.ndarray) -> np.ndarray:
-        """Slots whose events support an estimate: enough of them, A > 0 and √(1/A) ≤ max_relative_std · m̂."""
+    def _withheld(self, mass: np.ndarray) -> np.ndarray:
+        """Slots whose events do not support an estimate: too few of them, A ≤ 0 or √(1/A) > max_relative_std · m̂
+        (a NaN m̂, which no event should produce, is not flagged)."""
         with np.errstate(invalid="ignore", divide="ignore"):
-            return ((self.events_ >= self.min_events) & (self.info_ > 0)
-                    & (1.0 / np.sqrt(self.info_) <= self.max_relative_std * mass))
+            return ((self.events_ < self.min_events) | ~(self.info_ > 0)
+                    | (1.0 / np.sqrt(self.info_) > self.max_relative_std * mass))
+
+    def _supported(self, mass: np.ndarray) -> np.ndarray:
+        """Slots whose events support an estimate: not :meth:`_withheld` and m̂ not NaN."""
+        return ~self._withheld(mass) & ~np.isnan(mass)
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
         """m̂ = B/A clipped to ``mass_bounds_kg`` and 1/A, kg and kg², NaN where not supported."""

@@ -174,4 +174,6 @@ class JointTwin:
                 "mass_var_kg2": var[3] * (mass / theta) ** 2 if mass_ok else math.nan,
                 "slope_rad": beta if slope_ok else math.nan, "slope_var_rad2": var[1] if slope_ok else math.nan,
                 "offset_mps2": b if var[2] <= limit[2] else math.nan,
-                "offset_var_m2ps4": var[2] if var[2] <= limit[2] else math.nan, **flags}
+                "offset_var_m2ps4": var[2] if var[2] <= limit[2] else math.nan,
+                "mass_withheld": var[3] > limit[3], "slope_withheld": var[1] > limit[1],
+                "offset_withheld": var[2] > limit[2], **flags}

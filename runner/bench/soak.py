@@ -14,10 +14,12 @@ Checked on every step (:class:`SoakChecker`, the ``on_step`` hook of
 :func:`runner.sim.loop.simulate`), over the trucks on the road:
 
 * **NaN estimates**: a float output of a variant (estimate, variance, mode
-  probability, offset) that is NaN on a step where the variant does not flag
-  ``reset`` for that truck, once it has been finite for the truck (an estimator
-  may report NaN until information supports an estimate, e.g. ``joint_ekf``);
-  a truck entering a slot starts unsupported again;
+  probability, offset) that is NaN on a step where the variant flags neither
+  ``reset`` nor the output's ``<quantity>_withheld``
+  (:data:`estimators.base.WITHHELD_OUTPUTS`: its report rule withholds it) for
+  that truck, once it has been finite for the truck (an estimator may report
+  NaN until it has seen its first measurements); a truck entering a slot
+  starts anew;
 * **covariances**: every covariance an estimator holds — a scalar ``P_``, a full
   (k, k, N) matrix ``P_`` (symmetric to :data:`SYMMETRY_TOL`, all eigenvalues > 0), or
   the components ``<X>00_``, ``<X>01_``, ``<X>11_`` of a symmetric 2×2 matrix
@@ -47,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from estimators.base import Estimator
+from estimators.base import WITHHELD_OUTPUTS, Estimator
 from estimators.frame import MAP_SIGNALS, SIGNALS
 from runner.bench.memory import memory_experiment
 from runner.experiment.schema import Experiment
@@ -149,17 +151,18 @@ def peak_resident_bytes() -> int:
 
 @dataclasses.dataclass
 class _Layout:
-    """Rows of the per-step stacks: the bank's float outputs and its covariances, by kind.
+    """Rows of the per-step stacks: the bank's float outputs, their flags and its covariances, by kind.
 
-    ``outputs`` lists (variant, output) per row of the stacked outputs, ``reset_row``
-    the row of each in the stacked ``reset`` flags of ``reset_variants`` (the last row:
-    never flagged); ``scalars`` and ``pairs`` list (variant, name, attributes, rows) per
-    covariance whose (N,) or (m, N) values are stacked, ``matrices`` the (k, k, N) ones.
+    ``outputs`` lists (variant, output) per row of the stacked outputs, ``flags`` (variant,
+    flag) per row of the stacked flags that excuse a NaN (``reset``, ``<quantity>_withheld``)
+    and ``excused_by`` the two flag rows of each output (the last row: never set);
+    ``scalars`` and ``pairs`` list (variant, name, attributes, rows) per covariance whose (N,)
+    or (m, N) values are stacked, ``matrices`` the (k, k, N) ones.
     """
 
     outputs: list
-    reset_variants: list
-    reset_row: np.ndarray
+    flags: list
+    excused_by: np.ndarray
     scalars: list
     pairs: list
     matrices: list
@@ -169,16 +172,19 @@ class _Layout:
         """The layout of a bank's estimators and of one step's estimates."""
         outputs = [(variant, output) for variant, values in estimates.items()
                    for output, array in values.items() if array.dtype != bool]
-        reset_variants = [variant for variant, values in estimates.items() if "reset" in values]
-        reset_row = np.array([reset_variants.index(v) if v in reset_variants else len(reset_variants)
-                              for v, _ in outputs], dtype=np.int64)
+        withheld_by = {output: flag for flag, names in WITHHELD_OUTPUTS.items() for output in names}
+        flags = [(variant, flag) for variant, values in estimates.items() for flag in values
+                 if flag == "reset" or flag in WITHHELD_OUTPUTS]
+        row = {flag: i for i, flag in enumerate(flags)}
+        excused_by = np.array([[row.get((v, "reset"), len(flags)), row.get((v, withheld_by.get(o)), len(flags))]
+                               for v, o in outputs], dtype=np.int64).reshape(-1, 2)
         scalars, pairs, matrices = [], [], []
         for variant, estimator in estimators.items():
             for name, attributes in covariances(estimator).items():
                 first = getattr(estimator, attributes[0])
                 entry = (variant, name, attributes, int(np.prod(first.shape[:-1])))
                 (matrices if first.ndim == 3 else pairs if len(attributes) == 3 else scalars).append(entry)
-        return cls(outputs, reset_variants, reset_row, scalars, pairs, matrices)
+        return cls(outputs, flags, excused_by, scalars, pairs, matrices)
 
 
 def _stacked(estimators: dict[str, Estimator], entries: list, part: int) -> np.ndarray:
@@ -242,14 +248,15 @@ class SoakChecker:
         self._sample_memory()
 
     def _check_estimates(self, estimates: dict, active: np.ndarray, entered: np.ndarray) -> None:
-        """NaN where the variant does not flag ``reset``, once the output was finite since the truck entered."""
+        """NaN where the variant flags neither ``reset`` nor the output's withheld flag, once the output was finite
+        since the truck entered."""
         layout = self._layout
         values = np.stack([estimates[variant][output] for variant, output in layout.outputs])
-        resets = [estimates[variant]["reset"] for variant in layout.reset_variants] + [np.zeros_like(active)]
-        flagged = np.stack(resets)[layout.reset_row]
+        flags = np.stack([estimates[variant][flag] for variant, flag in layout.flags] + [np.zeros_like(active)])
+        excused = flags[layout.excused_by].any(axis=1)
         supported = self._supported
         supported &= ~entered
-        bad = active & np.isnan(values) & ~flagged & supported
+        bad = active & np.isnan(values) & ~excused & supported
         supported |= active & np.isfinite(values)
         self._tally("nan_estimates", bad, [f"{v}.{o} NaN" for v, o in layout.outputs])
 

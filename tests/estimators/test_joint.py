@@ -6,6 +6,7 @@ import pickle
 import numpy as np
 import pytest
 
+from estimators.base import WITHHELD_OUTPUTS
 from estimators.frame import VEHICLE_FIELDS
 from estimators.joint import CalibratedJointEKF, JointEKF
 from estimators.reference.joint_twin import JointTwin
@@ -51,7 +52,8 @@ def test_joint_ekf_equals_filterpy_twin(params):
     est = create("joint_ekf", **params).bind(log.vehicle)
     twins = [JointTwin(est.get_params(), {f: float(getattr(log.vehicle, f)[i]) for f in VEHICLE_FIELDS})
              for i in range(log.vehicle.n_slots)]
-    counts = dict.fromkeys(("updated", "gated", "lateral_assumed", "finite_mass", "nan_mass"), 0)
+    flags = ("updated", "gated", "lateral_assumed", "mass_withheld", "slope_withheld", "offset_withheld")
+    counts = dict.fromkeys((*flags, "finite_mass", "nan_mass"), 0)
     for k in range(log.n_steps):
         frame = log.frame(k)
         out = est.step(frame)
@@ -59,7 +61,7 @@ def test_joint_ekf_equals_filterpy_twin(params):
             ref = twin.step(frame, i)
             for name in OUTPUTS:
                 assert out[name][i] == pytest.approx(ref[name], rel=1e-7, abs=1e-12, nan_ok=True), (k, i, name)
-            for flag in ("updated", "gated", "lateral_assumed"):
+            for flag in flags:
                 assert out[flag][i] == ref[flag], (k, i, flag)
                 counts[flag] += ref[flag]
             counts["finite_mass" if math.isfinite(ref["mass_kg"]) else "nan_mass"] += 1
@@ -98,6 +100,9 @@ def test_joint_ekf_reports_nan_where_nothing_supports_an_estimate():
     assert np.isnan(out["offset_mps2"]).all() and np.isnan(out["offset_var_m2ps4"]).all()
     assert np.isfinite(out["mass_kg"][0]) and np.isfinite(out["slope_rad"][0])
     assert np.isnan(out["mass_kg"][1]) and np.isnan(out["slope_rad"][1])
+    for flag, outputs in WITHHELD_OUTPUTS.items():  # the flags mark exactly the withheld estimates
+        for output in outputs:
+            np.testing.assert_array_equal(out[flag], np.isnan(out[output]), err_msg=output)
     assert out["lateral_assumed"].sum() == 0
 
 

@@ -102,17 +102,19 @@ def test_batched_filter_equals_scalar_loop():
     est = create("shift_mass").bind(log.vehicle)
     rows = [{f: float(getattr(log.vehicle, f)[i]) for f in VEHICLE_FIELDS} for i in range(log.vehicle.n_slots)]
     twins = [ScalarShiftMass(est.get_params()) for _ in rows]
-    n_updates = n_reported = 0
+    n_updates = n_reported = n_withheld = 0
     for k in range(log.n_steps):
         frame = log.frame(k)
         out = est.step(frame)
         for i, twin in enumerate(twins):
             assert out["updated"][i] == twin.step(frame, i, rows[i]), (k, i)
             assert out["mass_kg"][i] == pytest.approx(twin.mass, rel=1e-9, nan_ok=True), (k, i)
+            assert out["mass_withheld"][i] == (not twin.supported()) == np.isnan(out["mass_kg"][i]), (k, i)
             assert est.moment_[i] / est.info_[i] == pytest.approx(twin.moment / twin.info, rel=1e-9), (k, i)
         n_updates += int(out["updated"].sum())
         n_reported += int(np.isfinite(out["mass_kg"]).sum())
-    assert n_updates > 40 and n_reported > 0
+        n_withheld += int(out["mass_withheld"].sum())
+    assert n_updates > 40 and n_reported > 0 and n_withheld > 0
 
 
 def test_pickled_mid_block_continues_bit_identically():

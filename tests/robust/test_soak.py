@@ -54,6 +54,22 @@ def test_the_checker_counts_a_nan_estimate_and_a_covariance_that_is_not_positive
     assert all(peak >= 1e6 for _, _, peak in checker.rss_samples) and set(checker.rss_marks) == {0.1, 0.2}
 
 
+def test_a_withheld_flag_excuses_the_nan_of_its_own_quantity_only():
+    estimator = create("joint_ekf")
+    estimator._allocate(2)
+    estimator.reset(np.arange(2))
+    loop = SimpleNamespace(slots=SimpleNamespace(active=np.array([True, True])),
+                           components=SimpleNamespace(bank=SimpleNamespace(estimators_={"v": estimator})))
+    checker = SoakChecker(step_s=0.1, marks_s=(0.1, 0.2))
+    finite = {"mass_kg": np.full(2, 2e4), "slope_rad": np.zeros(2), "slope_withheld": np.zeros(2, bool)}
+    checker(loop, {"v": finite})
+    withheld = np.array([True, False])  # truck 0's slope withheld by the report rule, truck 1's not
+    checker(loop, {"v": {"mass_kg": np.array([np.nan, 2e4]), "slope_rad": np.full(2, np.nan),
+                         "slope_withheld": withheld}})
+    assert checker.nan_estimates == 2  # truck 0's mass (not its quantity's flag) and truck 1's slope
+    assert sorted(example.split(" on ")[0] for example in checker.examples) == ["v.mass_kg NaN", "v.slope_rad NaN"]
+
+
 def test_a_chunk_covers_at_most_a_quarter_hour_so_both_row_buffers_are_used_in_the_first_hour():
     small, large = soak_experiment(50, 7200.0), soak_experiment(500, 7200.0)
     recorded_s = small.run.step_s * small.run.record_every
