@@ -6,18 +6,22 @@
 :mod:`~runner.bench.loop`: truck-steps/s of the estimators and of the whole loop
 :mod:`~runner.bench.memory`: peak memory of a long, large run
 :mod:`~runner.bench.quick`: ``make bench-quick``: the estimators on every path, one line each
+:mod:`~runner.bench.soak`: ``make soak``: a long, large run with faults on every sensor, checked live
 """
 
-from runner.bench.analysis import analysis_line, bench_analysis
-from runner.bench.loop import TRUCKS_PER_LOOP
-from runner.bench.memory import measure, memory_experiment
-from runner.bench.soak import (
-    CHUNK_SPAN_S, MAX_RSS_GROWTH, SoakChecker, covariances, figures, positive_definite, soak, soak_experiment,
-    soak_faults,
-)
+from estimators.exports import lazy_exports
 
 __all__ = [
     "CHUNK_SPAN_S", "MAX_RSS_GROWTH", "TRUCKS_PER_LOOP", "SoakChecker", "analysis_line", "bench_analysis",
     "covariances", "figures", "measure", "memory_experiment", "positive_definite", "soak", "soak_experiment",
     "soak_faults",
 ]
+
+# lazy, so that ``python -m runner.bench.<module>`` finds its module not yet imported by the package
+__getattr__, __dir__ = lazy_exports(__name__, __all__, {
+    "runner.bench.analysis": ("analysis_line", "bench_analysis"),
+    "runner.bench.loop": ("TRUCKS_PER_LOOP",),
+    "runner.bench.memory": ("measure", "memory_experiment"),
+    "runner.bench.soak": ("CHUNK_SPAN_S", "MAX_RSS_GROWTH", "SoakChecker", "covariances", "figures",
+                          "positive_definite", "soak", "soak_experiment", "soak_faults"),
+})
