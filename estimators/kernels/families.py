@@ -10,6 +10,7 @@ on the same memory.  Only the exact classes listed have kernels: a subclass
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from collections.abc import Callable
 
@@ -135,7 +136,7 @@ def _rls_mf_params(est: RLSMultipleForgetting) -> tuple[float, ...]:
     """The :data:`~estimators.kernels.mass.RLS_MF_PARAMS` row."""
     lam1, lam2 = est.forgetting_mass, est.forgetting_grade
     return (lam1, lam2, *est.mass_bounds_kg, est.min_speed_mps, est.gate_brake, est.gate_shifting,
-            est.residual_std**2, float(np.sqrt(lam1 * lam2)))
+            est.residual_std**2, float(np.sqrt(lam1 * lam2)), math.sin(est.slope_bound_rad))
 
 
 def _compensator(weights: tuple[float, float] | None) -> tuple[float, ...]:

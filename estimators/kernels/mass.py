@@ -32,7 +32,7 @@ SCALED_OFFSET_PARAMS = (*OFFSET_PARAMS, "huber_k", "scale_step")
 EXCITED_PARAMS = (*RLS_PARAMS, "highpass_time_constant")
 #: Columns of an RLSMultipleForgetting parameter row.
 RLS_MF_PARAMS = ("forgetting_mass", "forgetting_grade", "mass_lower", "mass_upper", "min_speed", "gate_brake",
-                 "gate_shifting", "residual_var", "forgetting_cross")
+                 "gate_shifting", "residual_var", "forgetting_cross", "sin_slope_bound")
 
 
 @njit
@@ -219,16 +219,15 @@ def rls_mf_rows(state, params, slots, dt, active, speed, brake, shifting, force,
                 Pu1 = P01 * u1 + P11 * u2
                 den = (1.0 + u1 * Pu0) + u2 * Pu1
                 x[0] = clip(x[0] + Pu0 / den * e, 1.0 / p[3], 1.0 / p[2])
-                x[1] = x[1] + Pu1 / den * e
+                x[1] = clip(x[1] + Pu1 / den * e, -p[9], p[9])
                 x[2] = (P00 - Pu0 * Pu0 / den) / p[0]
                 x[3] = (P01 - Pu0 * Pu1 / den) / p[8]
                 x[4] = (P11 - Pu1 * Pu1 / den) / p[1]
             if active[r]:
                 x[5] = speed[r]
-            sin_b = clip(x[1], -1.0, 1.0)
             out_mass[j, r] = 1.0 / x[0]
             out_var[j, r] = p[7] * x[2] / math.pow(x[0], 4.0)
-            out_slope[j, r] = math.asin(sin_b)
-            out_slope_var[j, r] = p[7] * x[4] / (1.0 - sin_b * sin_b) if abs(x[1]) < 1.0 else math.nan
+            out_slope[j, r] = math.asin(x[1])
+            out_slope_var[j, r] = p[7] * x[4] / (1.0 - x[1] * x[1])
             out_updated[j, r] = accept
             out_gated[j, r] = present and not accept

@@ -13,6 +13,8 @@ Keeping P₁₂ makes the same law an exact least-squares solution; with
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Mapping
 from typing import ClassVar
 
@@ -48,11 +50,13 @@ class RLSMultipleForgetting(Estimator):
     (a standard safeguard of adaptive laws; 1/m near zero would otherwise
     map a small error of θ₁ to an unbounded mass).
 
+    and θ₂ in [−sin β_max, sin β_max] of ``slope_bound_rad`` (a wheel-speed
+    outlier differentiated at 10 Hz would otherwise drive sin β past ±1,
+    where arcsin and the variance below have no value).
+
     v̇_x is the backward difference of consecutive wheel speeds (this baseline
     does not use the accelerometer, as in Vahidi et al.).  Variances by the
-    delta method: Var m ≈ σ² P₁₁ / θ₁⁴, Var β ≈ σ² P₂₂ / (1 − θ₂²); NaN where
-    |θ₂| ≥ 1 (a grade beyond ±90°, reported as ±90°: arcsin has no slope
-    there, so no information supports a variance; 1 − θ₂² = 0 gave ∞).
+    delta method: Var m ≈ σ² P₁₁ / θ₁⁴, Var β ≈ σ² P₂₂ / (1 − θ₂²).
 
     Parameters
     ----------
@@ -66,6 +70,9 @@ class RLSMultipleForgetting(Estimator):
         Prior standard deviation of sin β.
     mass_bounds_kg : (float, float)
         Physical range the mass estimate is projected onto, kg.
+    slope_bound_rad : float
+        β_max, rad, 0 < β_max < π/2: the grade estimate is projected onto |β| ≤ β_max
+        (0.35 rad = 20°, a 36 % grade, steeper than any road a truck drives).
     min_speed_mps, gate_brake, gate_shifting
         Supervisory gating (no excitation gate: the grade must keep tracking).
 
@@ -86,14 +93,15 @@ class RLSMultipleForgetting(Estimator):
 
     def __init__(self, forgetting_mass: float = 0.9995, forgetting_grade: float = 0.95, residual_std: float = 0.3,
                  initial_mass_kg: float = 15000.0, initial_mass_std_kg: float = 10000.0,
-                 initial_grade_std: float = 0.05, mass_bounds_kg=(2000.0, 80000.0), min_speed_mps: float = 3.0,
-                 gate_brake: bool = True, gate_shifting: bool = True):
+                 initial_grade_std: float = 0.05, mass_bounds_kg=(2000.0, 80000.0), slope_bound_rad: float = 0.35,
+                 min_speed_mps: float = 3.0, gate_brake: bool = True, gate_shifting: bool = True):
         owner = type(self).__name__
         validate_regression(owner, forgetting=forgetting_mass, residual_std=residual_std,
                             initial_mass_kg=initial_mass_kg, initial_mass_std_kg=initial_mass_std_kg,
                             min_speed_mps=min_speed_mps, min_excitation_mps2=0.0)
         require(0.9 < forgetting_grade <= 1.0, owner, "forgetting_grade", forgetting_grade, "0.9 < λ <= 1")
         require(initial_grade_std > 0, owner, "initial_grade_std", initial_grade_std, "a positive number")
+        require(0 < slope_bound_rad < math.pi / 2, owner, "slope_bound_rad", slope_bound_rad, "0 < β_max < π/2")
         bounds = validated_mass_bounds(owner, mass_bounds_kg, initial_mass_kg)
         self.forgetting_mass = forgetting_mass
         self.forgetting_grade = forgetting_grade
@@ -102,6 +110,7 @@ class RLSMultipleForgetting(Estimator):
         self.initial_mass_std_kg = initial_mass_std_kg
         self.initial_grade_std = initial_grade_std
         self.mass_bounds_kg = bounds
+        self.slope_bound_rad = slope_bound_rad
         self.min_speed_mps = min_speed_mps
         self.gate_brake = gate_brake
         self.gate_shifting = gate_shifting
@@ -143,7 +152,8 @@ class RLSMultipleForgetting(Estimator):
             den = 1.0 + u1 * Pu0 + u2 * Pu1
             lo, hi = self.mass_bounds_kg
             theta1 = np.clip(self.theta1_ + Pu0 / den * e, 1.0 / hi, 1.0 / lo)
-            theta2 = self.theta2_ + Pu1 / den * e
+            sin_bound = math.sin(self.slope_bound_rad)
+            theta2 = np.clip(self.theta2_ + Pu1 / den * e, -sin_bound, sin_bound)
             new_P00 = (P00 - Pu0 * Pu0 / den) / lam1
             new_P01 = (P01 - Pu0 * Pu1 / den) / np.sqrt(lam1 * lam2)
             new_P11 = (P11 - Pu1 * Pu1 / den) / lam2
@@ -152,14 +162,11 @@ class RLSMultipleForgetting(Estimator):
             np.copyto(state, value, where=accept)
         remember_wheel_speed(self.prev_speed_, frame)
         var = self.residual_std**2
-        sin_b = np.clip(self.theta2_, -1.0, 1.0)
-        with np.errstate(divide="ignore"):  # |θ₂| ≥ 1 divides by zero: NaN there (class docstring)
-            slope_var = np.where(np.abs(self.theta2_) < 1.0, var * P11 / (1.0 - sin_b**2), np.nan)
         return {
             "mass_kg": 1.0 / self.theta1_,
             "mass_var_kg2": var * P00 / self.theta1_**4,
-            "slope_rad": np.arcsin(sin_b),
-            "slope_var_rad2": slope_var,
+            "slope_rad": np.arcsin(self.theta2_),
+            "slope_var_rad2": var * P11 / (1.0 - self.theta2_**2),
             "updated": accept,
             "gated": present & ~accept,
         }

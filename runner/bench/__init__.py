@@ -13,7 +13,7 @@ from estimators.exports import lazy_exports
 
 __all__ = [
     "CHUNK_SPAN_S", "MAX_RSS_GROWTH", "TRUCKS_PER_LOOP", "SoakChecker", "analysis_line", "bench_analysis",
-    "covariances", "figures", "measure", "memory_experiment", "positive_definite", "soak", "soak_experiment",
+    "covariances", "figures", "measure", "memory_experiment", "positive_definite", "run_soak", "soak_experiment",
     "soak_faults",
 ]
 
@@ -23,5 +23,5 @@ __getattr__, __dir__ = lazy_exports(__name__, __all__, {
     "runner.bench.loop": ("TRUCKS_PER_LOOP",),
     "runner.bench.memory": ("measure", "memory_experiment"),
     "runner.bench.soak": ("CHUNK_SPAN_S", "MAX_RSS_GROWTH", "SoakChecker", "covariances", "figures",
-                          "positive_definite", "soak", "soak_experiment", "soak_faults"),
+                          "positive_definite", "run_soak", "soak_experiment", "soak_faults"),
 })

@@ -306,7 +306,7 @@ class SoakChecker:
         return (last - first) / first
 
 
-def soak(n_trucks: int, duration_s: float, run_dir: Path, log: Callable[[str], None] | None = None) -> SoakChecker:
+def run_soak(n_trucks: int, duration_s: float, run_dir: Path, log: Callable[[str], None] | None = None) -> SoakChecker:
     """Run the soak experiment into ``run_dir`` with a :class:`SoakChecker` on every step; the checker.
 
     ``log`` receives the checker's progress line every 600 simulated seconds.
@@ -352,10 +352,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"== soak: {args.trucks} trucks, {args.duration_s:g} s simulated, faults on every signal ==", flush=True)
     t0 = time.perf_counter()
     if args.keep is not None:
-        checker = soak(args.trucks, args.duration_s, args.keep, log=progress)
+        checker = run_soak(args.trucks, args.duration_s, args.keep, log=progress)
     else:
         with tempfile.TemporaryDirectory(prefix="massgrade-soak-") as tmp:
-            checker = soak(args.trucks, args.duration_s, Path(tmp), log=progress)
+            checker = run_soak(args.trucks, args.duration_s, Path(tmp), log=progress)
     line, ok = figures(checker, args.trucks, args.duration_s, time.perf_counter() - t0)
     for example in checker.examples:
         print(f"  {example}", file=sys.stderr)

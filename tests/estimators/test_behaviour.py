@@ -105,6 +105,14 @@ def test_rls_mf_converges_to_the_mass_and_tracks_a_grade_step():
     assert np.abs(slope_error[(t > 140) & (t < 150)]).mean() < 0.005
 
 
+@pytest.mark.parametrize("value", [0.0, -0.1, np.pi / 2, np.nan])
+def test_rls_mf_refuses_a_slope_bound_outside_zero_to_a_right_angle(value):
+    with pytest.raises(ValueError) as err:
+        create("rls_mf", slope_bound_rad=value)
+    message = str(err.value)
+    assert "\n" not in message and ("slope_bound_rad=" in message or "slope_bound_rad = nan" in message), message
+
+
 
 
 @pytest.mark.parametrize("kind", ["ckf_dynamic", "ekf_dynamic", "imm_ckf"])

@@ -293,9 +293,9 @@ def test_the_calibrated_joint_ekf_learns_the_same_gain_on_both_paths():
     assert np.any(gains["numba"] != 1.0)
 
 
-def test_rls_mf_reports_no_slope_variance_where_its_grade_leaves_the_sine_range_on_both_paths():
+def test_rls_mf_projects_its_grade_onto_the_slope_bound_and_keeps_a_finite_variance_on_both_paths():
     log = coupled_log(n=3, duration_s=40.0, seed=3)
-    log.signals["wheel_speed_mps"][200:203, 1] -= 30.0  # a wheel-speed fault drives θ₂ beyond 1
+    log.signals["wheel_speed_mps"][200:203, 1] -= 30.0  # a wheel-speed fault would drive θ₂ = sin β beyond 1
     runs = {}
     for backend in ("numpy", "numba"):
         with using(backend), warnings.catch_warnings():
@@ -305,9 +305,11 @@ def test_rls_mf_reports_no_slope_variance_where_its_grade_leaves_the_sine_range_
     _assert_same(runs["numpy"], runs["numba"])
     var = np.array([step["rls_mf"]["slope_var_rad2"] for step in runs["numba"]])
     slope = np.array([step["rls_mf"]["slope_rad"] for step in runs["numba"]])
-    assert not np.isinf(var).any()
-    np.testing.assert_array_equal(np.isnan(var), np.abs(slope) == np.pi / 2)  # NaN exactly at the clipped grade
-    assert np.isnan(var).sum() > 0 and np.isfinite(var).sum() > 0.9 * var.size
+    bound = est.slope_bound_rad
+    assert np.isfinite(var).all() and np.all(var > 0)
+    assert np.all(np.abs(slope) <= bound * (1 + 1e-12))
+    assert np.sum(np.isclose(np.abs(slope[:, 1]), bound, rtol=1e-12)) > 0  # the fault reached the bound
+    assert np.all(np.abs(slope[:, [0, 2]]) < 0.5 * bound)  # the trucks without it never came near
 
 
 def test_one_slot_of_the_joint_ekfs_steps_bit_identically_on_both_paths():

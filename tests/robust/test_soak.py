@@ -10,7 +10,7 @@ import pytest
 from estimators.frame import MAP_SIGNALS, SIGNALS
 from estimators.registry import create
 from runner.bench.soak import (
-    CHUNK_SPAN_S, MAX_RSS_GROWTH, SoakChecker, covariances, figures, positive_definite, soak, soak_experiment,
+    CHUNK_SPAN_S, MAX_RSS_GROWTH, SoakChecker, covariances, figures, positive_definite, run_soak, soak_experiment,
     soak_faults,
 )
 from runner.experiment.schema import load_experiment
@@ -79,7 +79,7 @@ def test_a_chunk_covers_at_most_a_quarter_hour_so_both_row_buffers_are_used_in_t
 
 @pytest.mark.sumo
 def test_a_short_soak_passes(tmp_path):
-    checker = soak(4, 120.0, tmp_path)
+    checker = run_soak(4, 120.0, tmp_path)
     line, ok = figures(checker, 4, 120.0, 1.0)
     assert ok, (line, checker.examples)
     assert checker.truck_steps > 1000 and checker.covariances_checked > checker.truck_steps
@@ -91,7 +91,7 @@ def test_a_short_soak_passes(tmp_path):
 @pytest.mark.long
 def test_the_full_soak(tmp_path):
     """500 trucks, two simulated hours (``make soak`` prints the same figures)."""
-    checker = soak(500, 7200.0, tmp_path)
+    checker = run_soak(500, 7200.0, tmp_path)
     line, ok = figures(checker, 500, 7200.0, 1.0)
     assert ok, (line, checker.examples)
     assert checker.rss_growth() < MAX_RSS_GROWTH
