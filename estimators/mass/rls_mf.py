@@ -22,7 +22,8 @@ from estimators.base import GRAVITY, TORQUE_BALANCE_SIGNALS, Estimator, all_fini
 from estimators.features import FrameFeatures, remember_wheel_speed
 from estimators.frame import Frame
 from estimators.kernels import step_alone
-from estimators.mass.supervision import MassSupervision, validate_regression, validated_mass_bounds
+from estimators.mass.supervision import (MassSupervision, validate_forgetting, validate_regression,
+                                         validated_mass_bounds)
 
 
 class RLSMultipleForgetting(Estimator):
@@ -91,8 +92,8 @@ class RLSMultipleForgetting(Estimator):
         owner = type(self).__name__
         validate_regression(owner, forgetting=forgetting_mass, residual_std=residual_std,
                             initial_mass_kg=initial_mass_kg, initial_mass_std_kg=initial_mass_std_kg,
-                            min_speed_mps=min_speed_mps, min_excitation_mps2=0.0)
-        require(0.9 < forgetting_grade <= 1.0, owner, "forgetting_grade", forgetting_grade, "0.9 < λ <= 1")
+                            min_speed_mps=min_speed_mps, min_excitation_mps2=0.0, forgetting_name="forgetting_mass")
+        validate_forgetting(owner, "forgetting_grade", forgetting_grade)
         require(initial_grade_std > 0, owner, "initial_grade_std", initial_grade_std, "a positive number")
         bounds = validated_mass_bounds(owner, mass_bounds_kg, initial_mass_kg)
         self.forgetting_mass = forgetting_mass

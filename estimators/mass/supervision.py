@@ -63,10 +63,19 @@ class MassSupervision:
         return ok
 
 
+def validate_forgetting(owner: str, name: str, forgetting: float) -> None:
+    """ValueError naming ``owner`` and the hyperparameter ``name`` unless the forgetting factor is in (0.9, 1]."""
+    require(0.9 < forgetting <= 1.0, owner, name, forgetting, "0.9 < λ <= 1 (paper)")
+
+
 def validate_regression(owner: str, *, forgetting: float, residual_std: float, initial_mass_kg: float,
-                        initial_mass_std_kg: float, min_speed_mps: float, min_excitation_mps2: float) -> None:
-    """ValueError naming ``owner`` and the hyperparameter when one of these is out of range."""
-    require(0.9 < forgetting <= 1.0, owner, "forgetting", forgetting, "0.9 < λ <= 1 (paper)")
+                        initial_mass_std_kg: float, min_speed_mps: float, min_excitation_mps2: float,
+                        forgetting_name: str = "forgetting") -> None:
+    """ValueError naming ``owner`` and the hyperparameter when one of these is out of range.
+
+    ``forgetting_name`` is the name the estimator gives its mass forgetting factor (the message names it).
+    """
+    validate_forgetting(owner, forgetting_name, forgetting)
     require(residual_std > 0, owner, "residual_std", residual_std, "a positive number")
     require(initial_mass_kg > 0, owner, "initial_mass_kg", initial_mass_kg, "a positive mass")
     require(initial_mass_std_kg > 0, owner, "initial_mass_std_kg", initial_mass_std_kg, "a positive number")

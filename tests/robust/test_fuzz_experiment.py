@@ -85,6 +85,15 @@ def test_the_issue_cases_name_file_key_and_value(tmp_path):
             parse_experiment(apply(BASE, changes), SOURCE, tmp_path)
 
 
+@pytest.mark.parametrize("key", ["forgetting_mass", "forgetting_grade"])
+def test_an_rls_mf_forgetting_factor_is_named_by_its_key(key, tmp_path):
+    """rls_mf's forgetting factors out of range in [[estimators]] params: the message names the key and value."""
+    index = next(i for i, table in enumerate(BASE["estimators"]) if table["kind"] == "rls_mf")
+    changes = [(("estimators", index, "params", key), 0.0)]
+    with pytest.raises(ValueError, match=rf"fuzzed.toml: .*'rls_mf'.*\b{key}=0\.0 is invalid"):
+        parse_experiment(apply(BASE, changes), SOURCE, tmp_path)
+
+
 @pytest.mark.parametrize("budget", budgets())
 def test_experiment_file_bytes(budget, tmp_path):
     """Arbitrary bytes, the default file cut or spliced with bytes, a key given twice: one line naming the file."""

@@ -7,6 +7,7 @@ Each reader's result is a valid object or one line naming the file, the key
 
 from __future__ import annotations
 
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -85,6 +86,24 @@ def test_estimator_parameters(budget):
             assert estimator.get_params()
 
     run_property(budget, strategy, check)
+
+
+#: Values out of the range of most hyperparameters (probabilities, forgetting factors, positive numbers).
+OUT_OF_RANGE = (0.0, -1.0, 2.0)
+
+
+def test_an_out_of_range_hyperparameter_is_named_by_the_key_given():
+    """Every kind's every hyperparameter at each of :data:`OUT_OF_RANGE`: a refusal names that key and value."""
+    refused = 0
+    for kind in installed_kind_names():
+        for name in resolve(kind).hyperparameters():
+            for value in OUT_OF_RANGE:
+                try:
+                    create(kind, **{name: value})
+                except ValueError as err:
+                    refused += 1
+                    assert re.search(rf"\b{name} ?= ?{re.escape(repr(value))}", str(err)), (kind, name, str(err))
+    assert refused >= 100
 
 
 def _valid_log() -> pd.DataFrame:
