@@ -6,18 +6,26 @@ that is not a file, an unknown suffix, binary content in a CSV (the offset
 and value of the first byte that cannot be in UTF-8 text — a NUL or an
 invalid UTF-8 sequence — with a hint when the file is parquet), an empty
 CSV, a repeated column name, a malformed CSV (pandas' tokenizer message), a
-header of one column holding another separator (``;``, tab, ``|``), and a
-``.parquet`` file pyarrow cannot read.
+header of one column holding another separator (``;``, tab, ``|``), a
+``.parquet`` file pyarrow cannot read, and a damaged parquet file whose
+pandas metadata (the JSON text under the schema metadata key ``b"pandas"``
+that tells pandas how to rebuild the DataFrame) is not UTF-8, not a JSON
+object, or does not describe the file's columns.  Such a file is refused,
+not read without that metadata: the footer holding it has no checksum, so
+bytes that changed there say the file was damaged after it was written, and
+its data pages may be too.
 """
 
 from __future__ import annotations
 
 import codecs
 import csv
+import json
 from pathlib import Path
 
 import pandas as pd
 import pyarrow as pa
+import pyarrow.parquet as pq
 
 from runner.logs.frames import LogError
 
@@ -25,6 +33,12 @@ from runner.logs.frames import LogError
 PARQUET_MAGIC = b"PAR1"
 #: Separators a one-column header that holds them was meant to be split on.
 OTHER_SEPARATORS = ";\t|"
+#: The schema metadata key of the JSON text pandas rebuilds its DataFrame from.
+PANDAS_METADATA_KEY = b"pandas"
+#: What pandas raises when the pandas metadata (valid JSON) does not describe the file's columns.
+_METADATA_MISMATCH = (LookupError, TypeError, ValueError, AttributeError, SyntaxError)
+#: The start of the message on a parquet file whose pandas metadata is damaged.
+_DAMAGED = "{path}: a damaged parquet log: its pandas metadata (schema metadata key 'pandas')"
 
 
 def _binary_offset(path: Path, chunk_bytes: int = 1 << 20) -> tuple[int, int] | None:
@@ -76,6 +90,39 @@ def _read_csv(path: Path) -> pd.DataFrame:
     return table
 
 
+def _check_pandas_metadata(path: Path, text: bytes) -> None:
+    """LogError naming ``path`` unless the pandas metadata ``text`` is a JSON object in UTF-8."""
+    damaged = _DAMAGED.format(path=path)
+    try:
+        document = json.loads(text.decode("utf-8"))
+    except UnicodeDecodeError as err:
+        raise LogError(f"{damaged} is not UTF-8 text (byte {err.start}: 0x{text[err.start]:02x})") from None
+    except json.JSONDecodeError as err:
+        raise LogError(f"{damaged} is not JSON ({err.msg} at character {err.pos})") from None
+    if not isinstance(document, dict):
+        raise LogError(f"{damaged} is not a JSON object ({str(document)[:60]!r})")
+
+
+def _read_parquet(path: Path) -> pd.DataFrame:
+    """A parquet log as a DataFrame (:func:`read_table`)."""
+    try:
+        metadata = pq.read_schema(path).metadata or {}
+    except (pa.ArrowException, OSError) as err:
+        raise LogError(f"{path}: not a parquet log ({str(err).splitlines()[0]})") from None
+    if PANDAS_METADATA_KEY in metadata:
+        _check_pandas_metadata(path, metadata[PANDAS_METADATA_KEY])
+    try:
+        return pd.read_parquet(path)
+    except (pa.ArrowException, OSError) as err:
+        raise LogError(f"{path}: not a parquet log ({str(err).splitlines()[0]})") from None
+    except _METADATA_MISMATCH as err:
+        if PANDAS_METADATA_KEY not in metadata:
+            raise
+        reason = (str(err).splitlines() or [""])[0]
+        raise LogError(f"{_DAMAGED.format(path=path)} does not describe its columns "
+                       f"({type(err).__name__}: {reason})") from None
+
+
 def read_table(path: str | Path) -> pd.DataFrame:
     """A CSV or parquet file as a DataFrame (by suffix).
 
@@ -85,8 +132,8 @@ def read_table(path: str | Path) -> pd.DataFrame:
         No such file.
     LogError
         Not a file, an unknown suffix, binary content in a CSV, an empty or
-        malformed CSV, or a parquet file pyarrow cannot read (one line naming
-        the file).
+        malformed CSV, a parquet file pyarrow cannot read, or one whose pandas
+        metadata is damaged (one line naming the file).
     """
     path = Path(path)
     if not path.exists():
@@ -94,10 +141,7 @@ def read_table(path: str | Path) -> pd.DataFrame:
     if not path.is_file():
         raise LogError(f"{path}: not a file (give a .csv or .parquet log)")
     if path.suffix == ".parquet":
-        try:
-            return pd.read_parquet(path)
-        except (pa.ArrowException, OSError) as err:
-            raise LogError(f"{path}: not a parquet log ({str(err).splitlines()[0]})") from None
+        return _read_parquet(path)
     if path.suffix == ".csv":
         return _read_csv(path)
     raise LogError(f"{path}: unknown file type {path.suffix!r} (use .csv or .parquet)")

@@ -7,6 +7,7 @@ Each reader's result is a valid object or one line naming the file, the key
 
 from __future__ import annotations
 
+import base64
 import re
 import tomllib
 from importlib import resources
@@ -14,12 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 from hypothesis import strategies as st
 
 from estimators.registry import create, installed_kind_names, resolve
 from fuzzing import (SCALARS, VALUES, apply, budgets, key_paths, mutations, run_property, toml_text,
                      valid_or_named_error)
+from runner.cli.main import EXIT_BAD_INPUT, main
 from runner.logs.log_file import read_table
 from runner.logs.vehicle_file import VEHICLE_KEYS, read_vehicle_file
 from runner.logs.vehicle_log import read_vehicle_log
@@ -200,3 +203,37 @@ def test_log_bytes(budget, suffix, vehicle, tmp_path):
             assert "\n" not in str(err).strip() and str(path) in str(err)
 
     run_property(budget, data, check)
+
+
+def _damage_pandas_metadata(path: Path, old: bytes, new: bytes) -> None:
+    """Replace the bytes ``old`` by ``new`` (as long) in the pandas metadata the parquet file at ``path`` holds.
+
+    pyarrow reads the pandas metadata from the Arrow schema stored in base64 under the schema metadata key
+    ``ARROW:schema`` (every file pandas writes has it; the plain ``pandas`` key is then not read): the bytes
+    changed are those of that stored schema.
+    """
+    data = path.read_bytes()
+    encoded = pq.ParquetFile(path).metadata.metadata[b"ARROW:schema"]
+    schema = base64.b64decode(encoded)
+    assert len(new) == len(old) and schema.count(old) == 1 and data.count(encoded) == 1
+    path.write_bytes(data.replace(encoded, base64.b64encode(schema.replace(old, new))))
+
+
+@pytest.mark.parametrize(("old", "new", "says"), [
+    (b'{"index_columns"', b'!"index_columns"', "is not JSON (Expecting value at character 0)"),
+    (b'"index_columns"', b'"\xffndex_columns"', "is not UTF-8 text (byte 2: 0xff)"),
+    (b'"index_columns"', b'"index_columnz"', "does not describe its columns (KeyError: 'index_columns')"),
+    (b'"time_s", "pandas_type": "float64", "numpy_type": "float64"',
+     b'"time_s", "pandas_type": "float64", "numpy_type": "flzat64"', "(TypeError: data type 'flzat64' not understood)"),
+], ids=["JSONDecodeError", "UnicodeDecodeError", "KeyError", "TypeError"])
+def test_a_parquet_log_with_damaged_pandas_metadata_is_bad_input(old, new, says, capsys, tmp_path):
+    """Bytes of a real parquet log's pandas metadata changed: one line naming the file and the damage, exit 2."""
+    path = tmp_path / "log.parquet"
+    _valid_log().to_parquet(path, index=False)
+    assert len(read_table(path)) == N_ROWS
+    _damage_pandas_metadata(path, old, new)
+    (tmp_path / "vehicle.toml").write_text("")
+    code = main(["estimate", str(path), "--vehicle", str(tmp_path / "vehicle.toml"), "--out", str(tmp_path / "e")])
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT and err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"{path}: a damaged parquet log: its pandas metadata" in err and says in err, err
