@@ -38,6 +38,8 @@ from runner.truck.noise import normals, sample_groups, truck_keys, uniforms
 KINDS = ("outlier", "burst", "dropout", "stuck")
 _TIME_TOL = 1e-6
 _SHARE_CHANNEL = np.array([0x5EED], dtype=np.uint64)
+#: Noise channel of the rate events' start draws: this plus the spec's index.
+_RATE_CHANNEL = 1000
 
 
 @dataclass(frozen=True)
@@ -146,6 +148,25 @@ def _scheduled(since: np.ndarray, starts: np.ndarray, length: float) -> np.ndarr
     """Whether an event listed at ``starts`` covers each time ``since`` departure: t0 ≤ t < t0 + length."""
     offset = since[:, None] - starts[None, :]
     return ((offset >= -_TIME_TOL) & (offset < length - _TIME_TOL)).any(axis=1)
+
+
+def _rate_event_step(remaining_s: np.ndarray, draw: np.ndarray, chance: np.ndarray | float,
+                     length_s: np.ndarray | float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One sample of rate-driven events: (whether an event covers the sample, its remaining time after it, s).
+
+    An event starts where none runs (remaining ≤ tolerance) and the sample's
+    uniform ``draw`` is below ``chance`` = λΔt/3600; it then runs for
+    ``length_s`` = max(duration, Δt); each sample takes ``dt`` off its
+    remaining time.  The arguments broadcast (one element per spec and truck).
+    """
+    begin = (remaining_s <= _TIME_TOL) & (draw < chance)
+    remaining = np.where(begin, length_s, remaining_s)
+    return remaining > _TIME_TOL, np.maximum(remaining - dt, 0.0)
+
+
+def _rate_draws(key: np.ndarray, sample: np.ndarray, spec_indices: np.ndarray) -> np.ndarray:
+    """(N, specs): the uniform deciding a rate event's start, per truck key and sample (channel 1000 + spec index)."""
+    return uniforms(key, sample, (_RATE_CHANNEL + spec_indices).astype(np.uint64))
 
 
 def _is_number(value: object) -> bool:
@@ -303,34 +324,31 @@ class FaultInjector:
 
     def _rate_events_rows(self, i: int, chance: float, length: float, dt: float, key: np.ndarray,
                           slot: np.ndarray, sample: np.ndarray) -> np.ndarray:
-        """Per row: a rate event of spec ``i`` runs (start with probability ``chance`` per sample outside one)."""
-        start = uniforms(key, sample, np.array([1000 + i], dtype=np.uint64))[:, 0]
+        """Per row: a rate event of spec ``i`` runs (:func:`_rate_event_step`, sample by sample, every trip at once)."""
+        draw = _rate_draws(key, sample, np.array([i]))[:, 0]
         remaining_s = np.zeros(self.n_slots)
         on = np.zeros(len(slot), dtype=bool)
         for _, rows in sample_groups(sample):
             at = slot[rows]
-            begin = ~(remaining_s[at] > _TIME_TOL) & (start[rows] < chance)
-            remaining = np.where(begin, length, remaining_s[at])
-            on[rows] = remaining > _TIME_TOL
-            remaining_s[at] = np.maximum(remaining - dt, 0.0)
+            on[rows], remaining_s[at] = _rate_event_step(remaining_s[at], draw[rows], chance, length, dt)
         return on
 
     def _events_on(self, t: float, dt: float, active: np.ndarray) -> np.ndarray:
         """(n_specs, N): which specs' events cover this sample, for the trucks on the road they select.
 
-        The rate events of every spec are drawn in one pass (one uniform per
-        spec and truck, channel ``1000 + spec index``) and advance their
-        remaining time by ``dt`` where the truck is active.
+        The rate events of every spec take one step of :func:`_rate_event_step`
+        (one uniform per spec and truck, :func:`_rate_draws`); their remaining
+        time advances where the truck is active.
         """
         on = np.zeros((len(self.specs), self.n_slots), dtype=bool)
         rated = self._rated
         if rated.size:
-            start = uniforms(self.key_, self.sample_, (1000 + rated).astype(np.uint64)).T
-            remaining = self.remaining_s_[rated]
-            begin = (remaining <= _TIME_TOL) & (start < self._rates_per_h[:, None] * dt / 3600.0)
-            remaining = np.where(begin, np.maximum(self._rated_durations_s, dt)[:, None], remaining)
-            on[rated] = remaining > _TIME_TOL
-            self.remaining_s_[rated] = np.where(active, np.maximum(remaining - dt, 0.0), self.remaining_s_[rated])
+            draw = _rate_draws(self.key_, self.sample_, rated).T
+            chance = self._rates_per_h[:, None] * dt / 3600.0
+            length = np.maximum(self._rated_durations_s, dt)[:, None]
+            before = self.remaining_s_[rated]
+            on[rated], after = _rate_event_step(before, draw, chance, length, dt)
+            self.remaining_s_[rated] = np.where(active, after, before)
         since = t - self.depart_s_
         for i, spec in enumerate(self.specs):
             if spec.times_s:
