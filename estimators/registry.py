@@ -201,7 +201,7 @@ def _check_values(kind: Kind, overrides: Mapping[str, object]) -> None:
             raise ValueError(f"estimator {kind.name!r}: hyperparameter {name} = {value!r} must be {_describe(shape)}")
 
 
-def create(kind: str, **overrides: object) -> Estimator:
+def create(kind: str, /, **overrides: object) -> Estimator:
     """A new estimator of ``kind`` with its defaults (the paper's for a built-in), updated by ``overrides``.
 
     Each override must have the type of the hyperparameter's default (a bool, a

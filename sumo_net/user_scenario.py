@@ -72,13 +72,13 @@ class UserNetworkSpec:
             Unknown or missing key, or routes that are not a table of edge
             lists; the message names ``source``, the key and the value.
         """
+        net, routes = table.get("net"), table.get("routes")
+        if not isinstance(net, str) or not net.endswith(".net.xml"):
+            raise ValueError(f"{source}: [network] net = {net!r} must be the path of a SUMO .net.xml file")
         unknown = sorted(set(table) - set(_KEYS))
         if unknown:
             raise ValueError(f"{source}: [network] unknown key {unknown[0]!r} (= {table[unknown[0]]!r}; "
                              f"allowed with net: {', '.join(_KEYS)})")
-        net, routes = table.get("net"), table.get("routes")
-        if not isinstance(net, str) or not net.endswith(".net.xml"):
-            raise ValueError(f"{source}: [network] net = {net!r} must be the path of a SUMO .net.xml file")
         path = (Path(base) / net).resolve()
         if not path.is_file():
             raise FileNotFoundError(f"{source}: [network] net = {net!r}: file not found ({path})")

@@ -56,6 +56,8 @@ Its results on the default run: docs/findings/mass_rls.md.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from estimators.base import require
@@ -64,6 +66,28 @@ from estimators.frame import Frame
 from estimators.kernels import step_alone
 from estimators.mass.ffrls import MFFRLS
 
+
+
+def _prior_information(owner: str, residual_std: float, initial_mass_std_kg: float, initial_mass_kg: float,
+                       initial_offset_std_mps2: float) -> tuple[float, float]:
+    """The prior information of θ and c for unit residual variance, (σ/σ_m)² and (σ/(m₀ σ_b))².
+
+    Raises
+    ------
+    ValueError
+        Either is not a finite positive number (the stds are too far apart); the message names all four.
+    """
+    try:
+        information = ((residual_std / initial_mass_std_kg) ** 2,
+                       (residual_std / (initial_mass_kg * initial_offset_std_mps2)) ** 2)
+    except OverflowError:
+        information = (math.inf, math.inf)
+    if not all(0.0 < value < math.inf for value in information):
+        raise ValueError(f"{owner}: hyperparameters residual_std={residual_std!r}, "
+                         f"initial_mass_std_kg={initial_mass_std_kg!r}, initial_mass_kg={initial_mass_kg!r} and "
+                         f"initial_offset_std_mps2={initial_offset_std_mps2!r} give a prior information "
+                         "(σ/σ_m)², (σ/(m₀ σ_b))² that is not a finite positive number")
+    return information
 
 class MFFRLSOffset(MFFRLS):
     """Huber-weighted least squares of mass and force offset jointly, y = m φ + c, with a prior on c.
@@ -120,8 +144,8 @@ class MFFRLSOffset(MFFRLS):
                          min_speed_mps=min_speed_mps, min_excitation_mps2=min_excitation_mps2, gate_brake=gate_brake,
                          gate_shifting=gate_shifting, require_sign_agreement=require_sign_agreement,
                          mass_bounds_kg=mass_bounds_kg)
-        self.prior_information_ = ((residual_std / initial_mass_std_kg) ** 2,
-                                   (residual_std / (initial_mass_kg * initial_offset_std_mps2)) ** 2)
+        self.prior_information_ = _prior_information(owner, residual_std, initial_mass_std_kg, initial_mass_kg,
+                                                      initial_offset_std_mps2)
 
     def _allocate(self, n_slots: int) -> None:
         for name in ("theta_", "c_", "J00_", "J01_", "J11_", "phi_count_", "phi_sum_", "phi_sq_sum_"):

@@ -94,6 +94,20 @@ def test_an_rls_mf_forgetting_factor_is_named_by_its_key(key, tmp_path):
         parse_experiment(apply(BASE, changes), SOURCE, tmp_path)
 
 
+@pytest.mark.parametrize("changes", [
+    [(("network", "spec"), "default"), (("network", "net"), 0.0)],  # net checked before spec is called unknown
+    [(("estimators", 0, "params", "kind"), 0.0)],                    # a hyperparameter named like create's kind
+], ids=["net-beside-spec", "params-kind"])
+def test_the_long_budget_findings_name_the_key_given(changes, tmp_path):
+    document = apply(BASE, changes)
+    with pytest.raises(ValueError) as err:
+        parse_experiment(document, SOURCE, tmp_path)
+    (*_, key), value = changes[-1]
+    message = str(err.value)
+    assert "\n" not in message and key in message and repr(value) in message, message
+    _check_named(document, changes, tmp_path, document)  # and the property of the long budget holds
+
+
 @pytest.mark.parametrize("budget", budgets())
 def test_experiment_file_bytes(budget, tmp_path):
     """Arbitrary bytes, the default file cut or spliced with bytes, a key given twice: one line naming the file."""

@@ -91,8 +91,9 @@ def test_estimator_parameters(budget):
     run_property(budget, strategy, check)
 
 
-#: Values out of the range of most hyperparameters (probabilities, forgetting factors, positive numbers).
-OUT_OF_RANGE = (0.0, -1.0, 2.0)
+#: Values out of the range of most hyperparameters (probabilities, forgetting factors, positive numbers), and
+#: extremes whose squares or ratios overflow or underflow a float.
+OUT_OF_RANGE = (0.0, -1.0, 2.0, 1e300, 1e-300)
 
 
 def test_an_out_of_range_hyperparameter_is_named_by_the_key_given():
