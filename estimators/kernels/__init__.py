@@ -27,6 +27,7 @@ Modules
 offset and its scaled kind, RLS with multiple forgetting)
 :mod:`~estimators.kernels.plan`: a bank's variants grouped by kernel family, one kernel call per family and step
 :mod:`~estimators.kernels.slope`: the slope kernels (the Gaussian filters and the IMM)
+:mod:`~estimators.kernels.transient`: the mass from force transients (ShiftMass)
 :mod:`~estimators.kernels.warm`: every kernel compiled or loaded from the cache before it is timed
 
 The modules' names (``KernelPlan``, ``RowInputs``, ``warm_up``, ...) are exported
@@ -56,7 +57,7 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
     _numba = None
 
 #: Modules (under ``estimators/``) whose constants the kernels compile in.
-_CONSTANT_SOURCES = ("base.py", "vehicle_dynamics.py", "slope/monitor.py")
+_CONSTANT_SOURCES = ("base.py", "vehicle_dynamics.py", "slope/monitor.py", "mass/transient.py")
 
 _override: str | None = None
 _warned = False

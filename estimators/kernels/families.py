@@ -23,8 +23,9 @@ from estimators.kernels.joint import JOINT_PARAMS, joint_rows
 from estimators.kernels.mass import (EXCITED_PARAMS, OFFSET_PARAMS, RLS_MF_PARAMS, RLS_PARAMS, SCALED_OFFSET_PARAMS,
                                      SCALED_RLS_PARAMS, excited_rows, offset_rows, rls_mf_rows, rls_rows)
 from estimators.kernels.slope import FILTER_PARAMS, IMM_PARAMS, filter_rows, imm_rows
+from estimators.kernels.transient import SHIFT_PARAMS, SHIFT_STATE, shift_rows
 from estimators.mass import (FFRLS, MFFRLS, ExcitedMFFRLS, MFFRLSOffset, RLSMultipleForgetting, ScaledMFFRLS,
-                             ScaledMFFRLSOffset)
+                             ScaledMFFRLSOffset, ShiftMass)
 from estimators.slope import CKFDynamic, CKFKinematic, EKFDynamic, EKFKinematic, IMMCKF
 from estimators.slope.algebra import CUBATURE, LINEARISED
 from estimators.slope.models import DynamicModel, KinematicModel
@@ -198,6 +199,20 @@ def _run_rls_mf(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.
     return out
 
 
+def _shift_params(est: ShiftMass) -> tuple[float, ...]:
+    """The :data:`~estimators.kernels.transient.SHIFT_PARAMS` row."""
+    return (est.block_s, est.shift_edge_s, est.min_snr, est.wheel_speed_std_mps**2, est.force_std_N**2, est.huber_k,
+            est.min_events, est.max_relative_std, est.max_clutch_slip, est.min_speed_mps, *est.mass_bounds_kg)
+
+
+def _run_shift(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
+    out = _outputs(ShiftMass.outputs, FLAG_OUTPUTS, (len(params), inputs.n_rows))
+    shift_rows(floats, flags, params, inputs.slots, inputs.t, inputs.dt, inputs.active, inputs.speed, inputs.brake,
+               inputs.shifting, inputs.traction, inputs.gear_ratio, inputs.engine_speed, *inputs.drivetrain,
+               *out.values())
+    return out
+
+
 def _joint_params(est: JointEKF) -> tuple[float, ...]:
     """The :data:`~estimators.kernels.joint.JOINT_PARAMS` row (limits and bounds as ``JointEKF`` computes them)."""
     theta_lower, theta_upper = MASS_SCALE_KG / np.array(est.mass_bounds_kg)[::-1]
@@ -268,6 +283,8 @@ FAMILIES: tuple[Family, ...] = (
     Family("rls_mf", (RLSMultipleForgetting,),
            tuple(Field(name) for name in ("theta1_", "theta2_", "P00_", "P01_", "P11_", "prev_speed_")), (),
            RLS_MF_PARAMS, _rls_mf_params, _run_rls_mf),
+    Family("shift", (ShiftMass,), tuple(Field(f"{name}_") for name in SHIFT_STATE),
+           (Field("prev_valid_"), Field("last_valid_")), SHIFT_PARAMS, _shift_params, _run_shift),
     Family("joint", (JointEKF,), _JOINT_FIELDS, (), JOINT_PARAMS, _joint_params, _run_joint),
     Family("joint_calibrated", (CalibratedJointEKF,), (*_JOINT_FIELDS, Field("torque_gain_"), Field("gain_ratio_min_")),
            (), JOINT_PARAMS, _joint_params, _run_joint),

@@ -18,6 +18,7 @@ import numpy as np
 
 from estimators.features import FrameFeatures
 from estimators.joint.law import JointLaw
+from estimators.mass import drivetrain_terms
 
 
 def kernel_array(values: np.ndarray, dtype: type) -> np.ndarray:
@@ -39,14 +40,18 @@ class RowInputs:
         Step length of each row, s.
     mass_true_kg : ndarray (R,)
         True mass of each row's truck (the ``"true"`` mass source), kg.
+    t_s : ndarray (R,), optional
+        Time of each row, s; default the frame's time ``features.frame.t_s`` for every row.
     """
 
-    def __init__(self, features: FrameFeatures, slots: np.ndarray, dt_s: np.ndarray, mass_true_kg: np.ndarray):
+    def __init__(self, features: FrameFeatures, slots: np.ndarray, dt_s: np.ndarray, mass_true_kg: np.ndarray,
+                 t_s: np.ndarray | None = None):
         self.features = features
         self.slots = kernel_array(slots, np.int64)
         self.dt = kernel_array(dt_s, np.float64)
         self.mass_true_kg = mass_true_kg
         self.n_rows = self.slots.shape[0]
+        self.t = kernel_array(np.full(self.n_rows, features.frame.t_s) if t_s is None else t_s, np.float64)
 
     @classmethod
     def of_step(cls, features: FrameFeatures) -> RowInputs:
@@ -126,6 +131,21 @@ class RowInputs:
     @cached_property
     def traction_known(self) -> np.ndarray:
         return self._flag(self.features.traction_known)
+
+    @cached_property
+    def gear_ratio(self) -> np.ndarray:
+        return self._float(self.features.frame.gear_ratio)
+
+    @cached_property
+    def engine_speed(self) -> np.ndarray:
+        return self._float(self.features.frame.engine_speed_rpm)
+
+    @cached_property
+    def drivetrain(self) -> tuple[np.ndarray, ...]:
+        """ShiftMass's state-free terms of every row: gear-imposed engine speed (rpm), m_rot with the clutch
+        closed and open (kg), drag (N) (:func:`~estimators.mass.transient.drivetrain_terms`)."""
+        terms = drivetrain_terms(self.features.frame, self.features.vehicle)
+        return tuple(self._float(terms[name]) for name in ("wheel_rpm", "coupled", "wheels", "drag"))
 
     @cached_property
     def joint_law(self) -> JointLaw:

@@ -9,9 +9,10 @@ from estimators.kernels import compiled, using
 from estimators.kernels.joint import joint_rows
 from estimators.kernels.mass import excited_rows, offset_rows, rls_mf_rows, rls_rows
 from estimators.kernels.slope import filter_rows, imm_rows
+from estimators.kernels.transient import shift_rows
 
 #: The row kernels the families call (each compiles the scalar kernels it uses).
-ROW_KERNELS = (rls_rows, excited_rows, offset_rows, rls_mf_rows, joint_rows, filter_rows, imm_rows)
+ROW_KERNELS = (rls_rows, excited_rows, offset_rows, rls_mf_rows, shift_rows, joint_rows, filter_rows, imm_rows)
 
 
 @dataclass(frozen=True)

@@ -17,10 +17,11 @@ from estimators.mass.offset import MFFRLSOffset
 from estimators.mass.rls_mf import RLSMultipleForgetting
 from estimators.mass.robust import MAD_PER_SIGMA, ScaledMFFRLS, ScaledMFFRLSOffset
 from estimators.mass.supervision import MassSupervision, validated_mass_bounds
-from estimators.mass.transient import ShiftMass
+from estimators.mass.transient import (ENGAGED, MIN_BLOCK_SAMPLES, NO_BLOCK, SHIFT, SHIFT_EDGE, ShiftMass,
+                                      drivetrain_terms)
 
 __all__ = [
-    "FFRLS", "MAD_PER_SIGMA", "MFFRLS", "ExcitedMFFRLS", "MFFRLSOffset", "MapGradeMFFRLS", "MapOffsetMFFRLS",
-    "MassSupervision", "RLSMultipleForgetting", "ScaledMFFRLS", "ScaledMFFRLSOffset", "ShiftMass",
-    "validated_mass_bounds",
+    "ENGAGED", "FFRLS", "MAD_PER_SIGMA", "MFFRLS", "MIN_BLOCK_SAMPLES", "NO_BLOCK", "SHIFT", "SHIFT_EDGE",
+    "ExcitedMFFRLS", "MFFRLSOffset", "MapGradeMFFRLS", "MapOffsetMFFRLS", "MassSupervision", "RLSMultipleForgetting",
+    "ScaledMFFRLS", "ScaledMFFRLSOffset", "ShiftMass", "drivetrain_terms", "validated_mass_bounds",
 ]

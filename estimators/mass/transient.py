@@ -65,7 +65,8 @@ import numpy as np
 
 from estimators.base import TORQUE_BALANCE_SIGNALS, Estimator, require
 from estimators.features import FrameFeatures
-from estimators.frame import Frame
+from estimators.frame import Frame, VehicleParams
+from estimators.kernels import step_alone
 from estimators.mass.supervision import validated_mass_bounds
 from estimators.vehicle_dynamics import rotating_mass
 
@@ -78,6 +79,26 @@ MIN_BLOCK_SAMPLES = 3
 _SUMS = ("n", "s_t", "s_tt", "s_v", "s_tv", "s_tf", "s_ttf")
 #: Summary of a completed block: â, σ_a², y, F̃, t̄, m_rot, valid.
 _SUMMARY = ("accel", "accel_var", "force_y", "force", "time", "rot_mass", "valid")
+
+
+def drivetrain_terms(frame: Frame, vehicle: VehicleParams) -> dict[str, np.ndarray]:
+    """The state-free drivetrain terms of each slot's sample (or each row's, for a frame of rows).
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``wheel_rpm``: the engine speed the wheels and the gear impose, v / r_e · i_g i_0 · 60 / 2π, rpm;
+        ``coupled``, ``wheels``: m_rot(i_g) with the clutch closed and J_w / r_e² with it open, kg;
+        ``drag``: k v|v|, N.
+    """
+    v = frame.wheel_speed_mps
+    with np.errstate(invalid="ignore"):
+        return {"wheel_rpm": v / vehicle.wheel_radius_m * frame.gear_ratio * vehicle.final_drive * 60.0 / (2.0 * np.pi),
+                "coupled": rotating_mass(frame.gear_ratio, vehicle.final_drive, vehicle.driveline_efficiency,
+                                         vehicle.wheel_radius_m, vehicle.engine_inertia_kgm2,
+                                         vehicle.gearbox_inertia_kgm2, vehicle.wheel_inertia_kgm2),
+                "wheels": vehicle.wheel_inertia_kgm2 / (vehicle.wheel_radius_m * vehicle.wheel_radius_m),
+                "drag": vehicle.drag_force(v)}
 
 
 class ShiftMass(Estimator):
@@ -187,27 +208,27 @@ class ShiftMass(Estimator):
 
     def _samples(self, frame: Frame, features: FrameFeatures) -> dict[str, np.ndarray]:
         """Per slot: the sample's regime (NO_BLOCK: stops the chain), gear, force F_t − k v|v| and m_rot."""
-        veh, v = self.vehicle_, frame.wheel_speed_mps
+        v, terms = frame.wheel_speed_mps, drivetrain_terms(frame, self.vehicle_)
         with np.errstate(invalid="ignore"):
-            wheel_rpm = v / veh.wheel_radius_m * frame.gear_ratio * veh.final_drive * 60.0 / (2.0 * np.pi)
-            slip = np.abs(frame.engine_speed_rpm - wheel_rpm) > self.max_clutch_slip * wheel_rpm
+            slip = np.abs(frame.engine_speed_rpm - terms["wheel_rpm"]) > self.max_clutch_slip * terms["wheel_rpm"]
             moving = frame.active & np.isfinite(v) & (v >= self.min_speed_mps) & ~frame.brake
             engaged = moving & ~frame.shifting & np.isfinite(features.traction_force_N) & ~slip
             shift = moving & frame.shifting
-            coupled = rotating_mass(frame.gear_ratio, veh.final_drive, veh.driveline_efficiency, veh.wheel_radius_m,
-                                    veh.engine_inertia_kgm2, veh.gearbox_inertia_kgm2, veh.wheel_inertia_kgm2)
-            wheels = veh.wheel_inertia_kgm2 / (veh.wheel_radius_m * veh.wheel_radius_m)
-            drag = veh.drag_force(v)
         edge = shift & (self.shift_samples_ * frame.dt_s < self.shift_edge_s - 1e-9)
         regime = np.where(engaged, ENGAGED, np.where(edge, SHIFT_EDGE, np.where(shift, SHIFT, NO_BLOCK)))
         present = frame.active & np.isfinite(v) & (frame.shifting | np.isfinite(features.traction_force_N))
         return {"regime": regime, "gear": np.where(engaged, frame.gear_ratio, 0.0),
-                "force": np.where(engaged, features.traction_force_N, 0.0) - drag,
-                "rot_mass": np.nan_to_num(np.where(engaged, coupled, wheels), nan=0.0),
+                "force": np.where(engaged, features.traction_force_N, 0.0) - terms["drag"],
+                "rot_mass": np.nan_to_num(np.where(engaged, terms["coupled"], terms["wheels"]), nan=0.0),
                 "gated": present & (regime == NO_BLOCK)}
 
     def step(self, frame: Frame, mass_kg: np.ndarray | None = None,
              features: FrameFeatures | None = None) -> dict[str, np.ndarray]:
+        compiled = step_alone(self, frame, mass_kg, features)
+        return compiled if compiled is not None else self._reference_step(frame, features)
+
+    def _reference_step(self, frame: Frame, features: FrameFeatures | None) -> dict[str, np.ndarray]:
+        """The numpy step (module docstring), the reference of the compiled one."""
         if features is None:
             features = FrameFeatures(frame, self.vehicle_)
         sample = self._samples(frame, features)

@@ -209,7 +209,8 @@ class FrameStepper:
                           **{name: kernel_array(signals[name][rows], bool if name in FLAGS else np.float64)
                              for name in SIGNALS + FLAGS if name in signals or name not in OPTIONAL_SIGNALS})
             vehicle = VehicleParams(**{name: values[rows] for name, values in constants.items()})
-            inputs = RowInputs(FrameFeatures(frame, vehicle), slot[rows], dt_rows[rows], vehicle.mass_true_kg)
+            inputs = RowInputs(FrameFeatures(frame, vehicle), slot[rows], dt_rows[rows], vehicle.mass_true_kg,
+                               t_s[rows])
             step_frames = partial(self._step_frames, steps=starts[(starts >= start) & (starts < end)], first=start,
                                   end=end, t_s=t_s, dt=dt, slot=slot, signals=signals)
             for variant, outputs in step_rows(self.bank, inputs, step_frames).items():
