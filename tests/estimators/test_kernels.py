@@ -12,12 +12,15 @@ from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
 from estimators.kernels import using
 from estimators.kernels.families import FAMILY_OF
 from estimators.kernels.plan import KernelPlan
+from estimators.kernels.transient import SHIFT_STATE
 from estimators.mass import MFFRLS
 from estimators.presets import TUNED_IMM, TUNED_SLOPE
 from estimators.registry import REGISTRY, create
 from estimators.slope import CKFDynamic, KinematicModel
 from estimators.synthetic import coupled_log
 from runner.logs.frames import FrameStepper
+
+from test_shift_mass import shifting_log
 
 #: Variants that reach every branch: quick monitor resets, spectral Q, no compensator, the true mass,
 #: a second Q for the IMM's dynamic model, the sign gate, tight bounds, an offset switch that flips late.
@@ -110,7 +113,7 @@ def test_variants_of_a_family_are_stepped_in_one_kernel_call():
     plan = KernelPlan(bank.estimators_, {v.name: v.mass_source for v in COMPILED_VARIANTS})
     families = {group.family.name: len(group.names) for group in plan.mass_groups + plan.slope_groups}
     assert families == {"rls": 4, "offset": 2, "rls_scaled": 2, "offset_scaled": 2, "rls_excited": 2, "rls_mf": 2,
-                        "joint": 2, "joint_calibrated": 2, "filter": 11, "imm": 4} and plan.all_compiled
+                        "shift": 1, "joint": 2, "joint_calibrated": 2, "filter": 11, "imm": 4} and plan.all_compiled
     for group in plan.mass_groups + plan.slope_groups:  # one parameter per documented kernel column
         assert group.params.shape == (len(group.names), len(group.family.columns))
 
@@ -320,3 +323,78 @@ def test_one_slot_of_the_joint_ekfs_steps_bit_identically_on_both_paths():
                            for backend in ("numpy", "numba"))
     _assert_same(reference, compiled)
     assert sum(int(step["joint_ekf"]["updated"][0]) for step in compiled) > 400
+
+
+#: The default, and one with shorter blocks, a shift edge of two samples, a strict Huber weight and an early report.
+SHIFT_VARIANTS = [VariantSpec("shift_mass", "shift_mass"), VariantSpec("shift_quick", "shift_mass", {
+    "block_s": 1.0, "shift_edge_s": 0.2, "huber_k": 0.5, "min_events": 2, "max_relative_std": 0.3})]
+
+
+def _shifting_log(duration_s=70.0):
+    """Shifting trucks with noise, a chain break (NaN speed), an inactive stretch, a slipping clutch, braking and a
+    missing torque (gated samples)."""
+    log = shifting_log(duration_s=duration_s, speed_noise_std=0.02, torque_noise_rel=0.015, seed=5)
+    sig = log.signals
+    sig["wheel_speed_mps"][200:205, 1] = np.nan
+    sig["active"][300:320, 2] = False
+    sig["engine_speed_rpm"][400:420, 3] *= 0.7
+    sig["brake"][150:170, 0] = True
+    sig["engine_torque_Nm"][500:530, 1] = np.nan
+    return log
+
+
+def _run_shift_bank(backend, log, pickle_at=None):
+    """Every step's outputs of a bank of :data:`SHIFT_VARIANTS` and of one ShiftMass stepped alone; a reset and a trip
+    start on the way, the bank pickled and continued from its copy at ``pickle_at``; and the final banks."""
+    with using(backend):
+        bank = EstimatorBank(SHIFT_VARIANTS).bind(log.vehicle)
+        alone = create("shift_mass", block_s=1.2).bind(log.vehicle)
+        steps = []
+        for k, frame in enumerate(log.frames()):
+            if k == 250:
+                bank.reset(np.array([0, 3]))
+            if k == 450:
+                bank.start_trip(np.array([2]))
+            if k == pickle_at:
+                bank = pickle.loads(pickle.dumps(bank))
+            steps.append({**bank.step(frame), "alone": alone.step(frame)})
+    return steps, bank
+
+
+def test_the_shift_mass_kernel_steps_every_variant_like_the_numpy_step_and_learns_the_same_state():
+    log = _shifting_log()
+    reference, numpy_bank = _run_shift_bank("numpy", log)
+    compiled, numba_bank = _run_shift_bank("numba", log, pickle_at=380)
+    plan = KernelPlan(numba_bank.estimators_, {v.name: v.mass_source for v in SHIFT_VARIANTS})
+    assert [(g.family.name, g.names) for g in plan.mass_groups] == [("shift", ("shift_mass", "shift_quick"))]
+    _assert_same(reference, compiled)
+    for name in ("shift_mass", "shift_quick"):  # the learned state, continued from the pickled copy
+        want, got = numpy_bank.estimators_[name], numba_bank.estimators_[name]
+        for field in (*SHIFT_STATE, "prev_valid", "last_valid"):
+            np.testing.assert_array_equal(getattr(got, f"{field}_"), getattr(want, f"{field}_"), err_msg=field)
+    for name in ("shift_mass", "shift_quick", "alone"):  # every branch ran: events, reports, withheld, gated
+        outputs = {output: np.array([step[name][output] for step in compiled]) for output in
+                   ("mass_kg", "updated", "gated", "mass_withheld")}
+        assert outputs["updated"].sum() > 50 and outputs["gated"].sum() > 20, name
+        assert np.isfinite(outputs["mass_kg"]).sum() > 1000 and outputs["mass_withheld"].sum() > 100, name
+        np.testing.assert_array_equal(outputs["mass_withheld"], np.isnan(outputs["mass_kg"]))
+
+
+def test_shift_mass_whole_series_rows_equal_the_frame_by_frame_reference_across_admissions():
+    log = _shifting_log(duration_s=60.0)
+    vehicles = {slot * 3 + turn: {f: float(getattr(log.vehicle, f)[slot]) * (1.0 + 0.01 * turn) for f in VEHICLE_FIELDS}
+                for slot in range(log.vehicle.n_slots) for turn in range(3)}
+    t, slot, truck, signals = _rows_of(log, 3)
+    t = t + 1000.5  # times whose differences τ = t − t_start round: a row given another time would show
+    half = np.searchsorted(t, t[len(t) // 2])
+    columns = {}
+    for backend in ("numpy", "numba"):
+        with using(backend):
+            stepper = FrameStepper(SHIFT_VARIANTS, vehicles, log.vehicle.n_slots)
+            parts = [stepper.step_rows(t[a:b], log.dt_s, slot[a:b], truck[a:b], {k: v[a:b] for k, v in signals.items()})
+                     for a, b in ((0, half), (half, len(t)))]
+        columns[backend] = {column: np.concatenate([p[column] for p in parts]) for column in parts[0]}
+    assert KernelPlan(stepper.bank.estimators_, {}).all_compiled
+    _assert_same_columns(columns["numpy"], columns["numba"])
+    assert columns["numba"]["shift_mass.updated"].sum() > 50
+    assert np.isfinite(columns["numba"]["shift_quick.mass_kg"]).sum() > 500
