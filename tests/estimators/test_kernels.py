@@ -12,7 +12,6 @@ from estimators.frame import FLAGS, SIGNALS, VEHICLE_FIELDS
 from estimators.kernels import using
 from estimators.kernels.families import FAMILY_OF
 from estimators.kernels.plan import KernelPlan
-from estimators.kernels.transient import SHIFT_STATE
 from estimators.mass import MFFRLS
 from estimators.presets import TUNED_IMM, TUNED_SLOPE
 from estimators.registry import REGISTRY, create
@@ -331,8 +330,7 @@ SHIFT_VARIANTS = [VariantSpec("shift_mass", "shift_mass"), VariantSpec("shift_qu
 
 
 def _shifting_log(duration_s=70.0):
-    """Shifting trucks with noise, a chain break (NaN speed), an inactive stretch, a slipping clutch, braking and a
-    missing torque (gated samples)."""
+    """Noisy shifting trucks: a chain break, an inactive stretch, a slipping clutch, braking, a missing torque."""
     log = shifting_log(duration_s=duration_s, speed_noise_std=0.02, torque_noise_rel=0.015, seed=5)
     sig = log.signals
     sig["wheel_speed_mps"][200:205, 1] = np.nan
@@ -370,8 +368,10 @@ def test_the_shift_mass_kernel_steps_every_variant_like_the_numpy_step_and_learn
     _assert_same(reference, compiled)
     for name in ("shift_mass", "shift_quick"):  # the learned state, continued from the pickled copy
         want, got = numpy_bank.estimators_[name], numba_bank.estimators_[name]
-        for field in (*SHIFT_STATE, "prev_valid", "last_valid"):
-            np.testing.assert_array_equal(getattr(got, f"{field}_"), getattr(want, f"{field}_"), err_msg=field)
+        state = [field for field, value in vars(want).items() if field.endswith("_") and isinstance(value, np.ndarray)]
+        assert len(state) == 29
+        for field in state:
+            np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=field)
     for name in ("shift_mass", "shift_quick", "alone"):  # every branch ran: events, reports, withheld, gated
         outputs = {output: np.array([step[name][output] for step in compiled]) for output in
                    ("mass_kg", "updated", "gated", "mass_withheld")}
