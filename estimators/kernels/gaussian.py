@@ -13,7 +13,9 @@ with k the drag per mass, A = g√(1 + f²) and φ = atan f.  A state is the
 tuple (v, β, P00, P01, P11).  Every expression keeps the operand order of
 the numpy reference, so the results are bit-identical to it (the cubature
 point moments there are one matrix product with power-of-two weights,
-which sums the four terms in order, as here).
+which sums the four terms in order, ((t₀ + t₁) + t₂) + t₃, except for one
+slot, a matrix-vector product, which sums pairs, (t₀ + t₂) + (t₁ + t₃):
+``pairwise`` follows that, chosen by the number of slots of the state).
 """
 
 from __future__ import annotations
@@ -60,8 +62,9 @@ def law_slope_for(v, accel, drive, drag, amplitude, phase, max_slope):
 
 
 @njit
-def cubature_moments(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general):
-    """Half-widths (a, c, d) of the four cubature points and the moments (m, h₁, h₂, g) of α over them."""
+def cubature_moments(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general, pairwise):
+    """Half-widths (a, c, d) of the four cubature points and the moments (m, h₁, h₂, g) of α over them, the
+    four terms of each summed in order or in pairs (``pairwise``, module docstring)."""
     a = math.sqrt(2.0 * P00)
     c = (2.0 * P01) / a
     spread = 2.0 * P11 - c * c
@@ -70,6 +73,12 @@ def cubature_moments(v, beta, P00, P01, P11, drive, drag, amplitude, phase, gene
     a1 = law_value(v - a, beta - c, drive, drag, amplitude, phase, general)
     a2 = law_value(v, beta + d, drive, drag, amplitude, phase, general)
     a3 = law_value(v, beta - d, drive, drag, amplitude, phase, general)
+    if pairwise:
+        m = (0.25 * a0 + 0.25 * a2) + (0.25 * a1 + 0.25 * a3)
+        h1 = (0.5 * a0 + 0.0 * a2) + (-0.5 * a1 + 0.0 * a3)
+        h2 = (0.0 * a0 + 0.5 * a2) + (0.0 * a1 - 0.5 * a3)
+        g = (0.25 * a0 - 0.25 * a2) + (0.25 * a1 - 0.25 * a3)
+        return a, c, d, m, h1, h2, g
     m = ((0.25 * a0 + 0.25 * a1) + 0.25 * a2) + 0.25 * a3
     h1 = ((0.5 * a0 - 0.5 * a1) + 0.0 * a2) + 0.0 * a3
     h2 = ((0.0 * a0 + 0.0 * a1) + 0.5 * a2) - 0.5 * a3
@@ -78,9 +87,9 @@ def cubature_moments(v, beta, P00, P01, P11, drive, drag, amplitude, phase, gene
 
 
 @njit
-def ckf_predict(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general, dt, q_v, q_b):
+def ckf_predict(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general, dt, q_v, q_b, pairwise):
     """Cubature time update (``algebra.ckf_predict``) of one slot."""
-    a, c, d, m, h1, h2, g = cubature_moments(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general)
+    a, c, d, m, h1, h2, g = cubature_moments(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general, pairwise)
     return (v + dt * m, beta,
             ((P00 + (dt * a) * h1) + (dt * dt) * (g * g + 0.5 * (h1 * h1 + h2 * h2))) + q_v,
             P01 + (dt * 0.5) * (c * h1 + d * h2),
@@ -117,9 +126,10 @@ def correct(v, beta, P00, P01, P11, C00, C01, C10, C11, S00, S01, S11, nu0, nu1)
 
 
 @njit
-def ckf_update(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general, z_speed, z_accel, r_v, r_a):
+def ckf_update(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general, z_speed, z_accel, r_v, r_a,
+               pairwise):
     """Cubature measurement update (``algebra.ckf_update``) from points regenerated at the predicted state."""
-    a, c, d, m, h1, h2, g = cubature_moments(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general)
+    a, c, d, m, h1, h2, g = cubature_moments(v, beta, P00, P01, P11, drive, drag, amplitude, phase, general, pairwise)
     S01 = (0.5 * a) * h1
     S11 = (g * g + 0.5 * (h1 * h1 + h2 * h2)) + r_a
     C11 = 0.5 * (c * h1 + d * h2)

@@ -66,6 +66,7 @@ def filter_law(p, mass, traction, yaw_coupling, cornering, aero, rolling, sin_st
 def filter_rows(state, params, mass, slots, dt, active, speed, accel, traction, yaw_coupling, cornering, aero,
                 rolling, sin_steer, known, out_slope, out_var, out_updated, out_gated, out_reset):
     """Step rows of the single slope filters of ``params`` (V, len(FILTER_PARAMS)), state (V, 7, S)."""
+    one_slot = state.shape[2] == 1  # the reference's moments are a matrix-vector product (kernels.gaussian)
     for j in range(state.shape[0]):
         p = params[j]
         for r in range(slots.shape[0]):
@@ -85,9 +86,10 @@ def filter_rows(state, params, mass, slots, dt, active, speed, accel, traction, 
             if valid:
                 q_v, q_b = (p[5] * h, p[6] * h) if p[7] != 0.0 else (p[5], p[6])
                 if p[0] == 0.0:
-                    prior = ckf_predict(x[0], x[1], x[2], x[3], x[4], drive, drag, amp, phase, general, h, q_v, q_b)
+                    prior = ckf_predict(x[0], x[1], x[2], x[3], x[4], drive, drag, amp, phase, general, h, q_v, q_b,
+                                        one_slot)
                     post = ckf_update(prior[0], prior[1], prior[2], prior[3], prior[4], drive, drag, amp, phase,
-                                      general, z_speed, z_accel, p[8], p[9])
+                                      general, z_speed, z_accel, p[8], p[9], one_slot)
                 else:
                     prior = ekf_predict(x[0], x[1], x[2], x[3], x[4], drive, drag, amp, phase, general, h, q_v, q_b)
                     post = ekf_update(prior[0], prior[1], prior[2], prior[3], prior[4], drive, drag, amp, phase,
@@ -139,9 +141,9 @@ def imm_mix(x, p):
 def imm_model(mixed, i, drive, drag, amp, phase, h, q_v, q_b, z_speed, z_accel, r_v, r_a):
     """Predict and update model ``i`` from its mixed state: (prior, posterior-with-NIS-and-log-likelihood)."""
     prior = ckf_predict(mixed[i], mixed[2 + i], mixed[4 + i], mixed[6 + i], mixed[8 + i], drive, drag, amp, phase,
-                        True, h, q_v, q_b)
+                        True, h, q_v, q_b, False)  # both models' points in one product: summed in order
     post = ckf_update(prior[0], prior[1], prior[2], prior[3], prior[4], drive, drag, amp, phase, True, z_speed,
-                      z_accel, r_v, r_a)
+                      z_accel, r_v, r_a, False)
     return prior, post
 
 

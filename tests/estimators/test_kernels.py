@@ -312,16 +312,17 @@ def test_rls_mf_reports_no_slope_variance_where_its_grade_leaves_the_sine_range_
     assert np.isnan(var).sum() > 0 and np.isfinite(var).sum() > 0.9 * var.size
 
 
-def test_one_slot_of_the_joint_ekfs_steps_bit_identically_on_both_paths():
-    """One slot makes einsum's contracted axis contiguous, where numpy sums pairs (estimators.kernels.joint)."""
+def test_one_slot_of_the_joint_ekfs_and_the_cubature_filters_steps_bit_identically_on_both_paths():
+    """One slot: numpy sums pairs in einsum's contiguous contraction and the cubature moments' matrix-vector product."""
     log = coupled_log(n=1, duration_s=60.0, seed=2)
     log.signals["brake"][200:230, 0] = True
     log.signals["accel_long_mps2"][240:250, 0] = np.nan
-    variants = [VariantSpec(kind, kind) for kind in ("joint_ekf", "joint_ekf_calibrated")]
+    variants = [VariantSpec(kind, kind, {}, "true") for kind in ("joint_ekf", "joint_ekf_calibrated", "ckf_kinematic",
+                                                                   "ckf_dynamic", "imm_ckf")]
     reference, compiled = (_run_bank(backend, variants, log, reset_at=(300, (0,)), trip_at=(450, (0,)))
                            for backend in ("numpy", "numba"))
     _assert_same(reference, compiled)
-    assert sum(int(step["joint_ekf"]["updated"][0]) for step in compiled) > 400
+    assert all(sum(int(step[v.name]["updated"][0]) for step in compiled) > 400 for v in variants)
 
 
 #: The default, and one with shorter blocks, a shift edge of two samples, a strict Huber weight and an early report.
@@ -332,18 +333,17 @@ SHIFT_VARIANTS = [VariantSpec("shift_mass", "shift_mass"), VariantSpec("shift_qu
 def _shifting_log(duration_s=70.0):
     """Noisy shifting trucks: a chain break, an inactive stretch, a slipping clutch, braking, a missing torque."""
     log = shifting_log(duration_s=duration_s, speed_noise_std=0.02, torque_noise_rel=0.015, seed=5)
-    sig = log.signals
-    sig["wheel_speed_mps"][200:205, 1] = np.nan
-    sig["active"][300:320, 2] = False
-    sig["engine_speed_rpm"][400:420, 3] *= 0.7
-    sig["brake"][150:170, 0] = True
-    sig["engine_torque_Nm"][500:530, 1] = np.nan
+    log.signals["wheel_speed_mps"][200:205, 1] = np.nan
+    log.signals["active"][300:320, 2] = False
+    log.signals["engine_speed_rpm"][400:420, 3] *= 0.7
+    log.signals["brake"][150:170, 0] = True
+    log.signals["engine_torque_Nm"][500:530, 1] = np.nan
     return log
 
 
 def _run_shift_bank(backend, log, pickle_at=None):
-    """Every step's outputs of a bank of :data:`SHIFT_VARIANTS` and of one ShiftMass stepped alone; a reset and a trip
-    start on the way, the bank pickled and continued from its copy at ``pickle_at``; and the final banks."""
+    """Each step's outputs of a :data:`SHIFT_VARIANTS` bank (reset, trip start, pickled at ``pickle_at``) and of a
+    ShiftMass alone; the final bank."""
     with using(backend):
         bank = EstimatorBank(SHIFT_VARIANTS).bind(log.vehicle)
         alone = create("shift_mass", block_s=1.2).bind(log.vehicle)
