@@ -305,13 +305,11 @@ def test_rls_mf_projects_its_grade_onto_the_slope_bound_and_keeps_a_finite_varia
             est = create("rls_mf").bind(log.vehicle)
             runs[backend] = [{"rls_mf": est.step(frame)} for frame in log.frames()]
     _assert_same(runs["numpy"], runs["numba"])
-    var = np.array([step["rls_mf"]["slope_var_rad2"] for step in runs["numba"]])
-    slope = np.array([step["rls_mf"]["slope_rad"] for step in runs["numba"]])
-    bound = est.slope_bound_rad
-    assert np.isfinite(var).all() and np.all(var > 0)
-    assert np.all(np.abs(slope) <= bound * (1 + 1e-12))
-    assert np.sum(np.isclose(np.abs(slope[:, 1]), bound, rtol=1e-12)) > 0  # the fault reached the bound
-    assert np.all(np.abs(slope[:, [0, 2]]) < 0.5 * bound)  # the trucks without it never came near
+    var, slope = (np.array([step["rls_mf"][name] for step in runs["numba"]])
+                  for name in ("slope_var_rad2", "slope_rad"))
+    assert np.isfinite(var).all() and np.all(var > 0) and np.all(np.abs(slope) <= est.slope_bound_rad * (1 + 1e-12))
+    assert np.sum(np.isclose(np.abs(slope[:, 1]), est.slope_bound_rad, rtol=1e-12)) > 0  # the fault reached it
+    assert np.all(np.abs(slope[:, [0, 2]]) < 0.5 * est.slope_bound_rad)  # the trucks without it never came near
 
 
 def test_one_slot_of_the_joint_ekfs_and_the_cubature_filters_steps_bit_identically_on_both_paths():
