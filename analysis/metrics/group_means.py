@@ -152,32 +152,23 @@ class Groups:
 
     def maxima(self, values) -> pd.DataFrame:
         """max_{k ∈ g} x_k per column, as ``max``; NaN where n_g = 0."""
-        x = _matrix(values)
-        rows, starts = self.rows_by_group()
-        table = np.full((self.size, x.shape[1]), np.nan)
-        filled = np.diff(np.r_[starts, rows.size]) > 0
-        for j in range(x.shape[1]):
-            column = x[rows, j]
-            present = ~np.isnan(column)
-            if column.size:
-                largest = np.maximum.reduceat(np.where(present, column, -np.inf), starts[filled])
-                seen = np.maximum.reduceat(present, starts[filled])
-                table[filled, j] = np.where(seen, largest, np.nan)
-        return self._frame(values, table)
+        return self._reduce_by_group(values, _group_maxima)
 
     def lasts(self, values) -> pd.DataFrame:
         """The value of the group's last row (in row order) that has one, per column, as ``last``; NaN where
         n_g = 0."""
+        return self._reduce_by_group(values, _group_lasts)
+
+    def _reduce_by_group(self, values, reduce) -> pd.DataFrame:
+        """``reduce(column, starts)`` of every column, its rows in :meth:`rows_by_group` order and ``starts`` the
+        first positions of the groups that have rows; NaN for the groups without rows."""
         x = _matrix(values)
         rows, starts = self.rows_by_group()
         table = np.full((self.size, x.shape[1]), np.nan)
         filled = np.diff(np.r_[starts, rows.size]) > 0
-        for j in range(x.shape[1]):
-            column = x[rows, j]
-            if column.size:
-                position = np.where(~np.isnan(column), np.arange(column.size), -1)
-                last = np.maximum.reduceat(position, starts[filled])
-                table[filled, j] = np.where(last >= 0, column[np.maximum(last, 0)], np.nan)
+        if rows.size:
+            for j in range(x.shape[1]):
+                table[filled, j] = reduce(x[rows, j], starts[filled])
         return self._frame(values, table)
 
     def quantiles(self, values, q: float, order: np.ndarray | None = None) -> pd.DataFrame:
@@ -215,6 +206,21 @@ def _matrix(values) -> np.ndarray:
     """Per-row values as a 2-D float array (rows × columns)."""
     x = values.to_numpy(dtype=float) if isinstance(values, (pd.DataFrame, pd.Series)) else np.asarray(values, float)
     return x if x.ndim == 2 else x.reshape(len(x), 1)
+
+
+def _group_maxima(column: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Per group (rows ``column[starts[g]:starts[g + 1]]``), the largest non-NaN value; NaN where there is none."""
+    present = ~np.isnan(column)
+    largest = np.maximum.reduceat(np.where(present, column, -np.inf), starts)
+    seen = np.maximum.reduceat(present, starts)
+    return np.where(seen, largest, np.nan)
+
+
+def _group_lasts(column: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Per group (rows ``column[starts[g]:starts[g + 1]]``), the last non-NaN value; NaN where there is none."""
+    position = np.where(~np.isnan(column), np.arange(column.size), -1)
+    last = np.maximum.reduceat(position, starts)
+    return np.where(last >= 0, column[np.maximum(last, 0)], np.nan)
 
 
 def _stable_order(codes: np.ndarray) -> np.ndarray:
