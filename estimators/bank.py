@@ -225,14 +225,16 @@ class EstimatorBank:
                     mass = self.vehicle_.mass_true_kg if source == TRUE_MASS else results.get(source, {}).get("mass_kg")
                 results[name] = est.step(frame, mass, features)
         remember_wheel_speed(self.previous_speed_, frame)
-        return self.without_unsupported(results)
+        return self.without_unsupported(results) if self.unsupported_ else results
 
     def without_unsupported(self, results: Mapping[str, Mapping[str, np.ndarray]]) -> dict[str, dict]:
-        """``results`` ({variant: {output: array}}) with the :attr:`unsupported_` outputs as new NaN arrays."""
-        if not self.unsupported_:
-            return dict(results)
-        out = {name: dict(outputs) for name, outputs in results.items()}
+        """``results`` ({variant: {output: array}}) with the :attr:`unsupported_` outputs as new NaN arrays.
+
+        A new outer dict; only the variants with unsupported outputs get new output dicts, the others' are
+        ``results``' own.
+        """
+        out = dict(results)
         for name, unsupported in self.unsupported_.items():
-            for output in unsupported:
-                out[name][output] = np.full(np.shape(out[name][output]), np.nan)
+            out[name] = {**results[name], **{output: np.full(np.shape(results[name][output]), np.nan)
+                                             for output in unsupported}}
         return out
