@@ -1,6 +1,7 @@
 """Fixtures for every test directory, and the check that keeps the ``sumo`` marker honest.
 
-Fixtures: users' estimator packages, written as a user would write them.
+Fixtures: users' estimator packages, written as a user would write them; a test module's small
+experiment (its ``EXPERIMENT`` text, built with :mod:`small_runs`) and its uninterrupted run.
 
 Marker check: a test that starts SUMO (``libsumo.start``), netconvert or any other process
 (``subprocess.Popen``, ``multiprocessing``: batch workers, the CLI in a subprocess, Dask) while it
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import libsumo
 import pytest
+from small_runs import start_massgrade
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "estimators.md"
 
@@ -101,3 +103,21 @@ def installed_distribution(monkeypatch):
         monkeypatch.syspath_prepend(str(directory))
 
     return make
+
+
+@pytest.fixture(scope="module")
+def experiment_file(request, tmp_path_factory) -> Path:
+    """The test module's ``EXPERIMENT`` (the text of an experiment file) written to a file of its own."""
+    path = tmp_path_factory.mktemp(request.module.__name__.rpartition(".")[2]) / "experiment.toml"
+    path.write_text(request.module.EXPERIMENT)
+    return path
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_run(experiment_file) -> Path:
+    """The run directory of ``massgrade run experiment_file --quiet`` in a process, run once per module to its end."""
+    out = experiment_file.parent / "whole"
+    run = start_massgrade("run", str(experiment_file), "--out", str(out), "--quiet")
+    _stdout, stderr = run.communicate(timeout=600)
+    assert run.returncode == 0, stderr
+    return out

@@ -23,25 +23,12 @@ from analysis.rundir import (
 )
 from runner.cli.main import EXIT_BAD_INPUT, main
 from runner.sim.checkpoints import latest_checkpoint, load_checkpoint
+from small_runs import experiment_toml, massgrade_command
 
 pytestmark = pytest.mark.sumo
 
-EXPERIMENT = """
-name = "faults"
-seed = 3
-[run]
-duration_s = 60.0
-rows_per_chunk = 400
-checkpoint_every_s = 0.0
-[fleet]
-n_trucks = 4
-[[estimators]]
-name = "mffrls"
-kind = "mffrls"
-[[estimators]]
-name = "imm_ckf"
-kind = "imm_ckf"
-"""
+EXPERIMENT = experiment_toml("faults", 3, estimators=("mffrls", "imm_ckf"), fleet={"n_trucks": 4},
+                             run={"duration_s": 60.0, "rows_per_chunk": 400, "checkpoint_every_s": 0.0})
 #: ``massgrade run`` whose writer fails with ENOSPC on every chunk after the first FULL_AFTER.
 FULL_DISK_RUN = """
 import errno, os, sys
@@ -67,31 +54,18 @@ FULL_AFTER = 2
 
 
 def _massgrade(*args: str, full_after: int | None = None) -> subprocess.CompletedProcess:
-    prefix = ["-c", FULL_DISK_RUN, STEPS_DIR, str(full_after)] if full_after is not None else ["-m", "runner.cli.main"]
-    return subprocess.run([sys.executable, *prefix, *args], capture_output=True, text=True, timeout=300)
+    command = (massgrade_command(*args) if full_after is None
+               else [sys.executable, "-c", FULL_DISK_RUN, STEPS_DIR, str(full_after), *args])
+    return subprocess.run(command, capture_output=True, text=True, timeout=300)
 
 
-@pytest.fixture(scope="module")
-def experiment(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("faults") / "faults.toml"
-    path.write_text(EXPERIMENT)
-    return path
-
-
-@pytest.fixture(scope="module")
-def uninterrupted(experiment) -> Path:
-    out = experiment.parent / "whole"
-    done = _massgrade("run", str(experiment), "--out", str(out), "--quiet")
-    assert done.returncode == 0, done.stderr
-    assert len(read_manifest(out)["chunks"]) > FULL_AFTER + 1
-    return out
-
-
-def test_a_full_disk_names_the_chunk_keeps_what_was_written_and_resume_finishes(experiment, uninterrupted, tmp_path):
+def test_a_full_disk_names_the_chunk_keeps_what_was_written_and_resume_finishes(experiment_file, uninterrupted_run,
+                                                                                 tmp_path):
+    assert len(read_manifest(uninterrupted_run)["chunks"]) > FULL_AFTER + 1
     out = tmp_path / "run"
-    stopped = _massgrade("run", str(experiment), "--out", str(out), "--quiet", full_after=FULL_AFTER)
+    stopped = _massgrade("run", str(experiment_file), "--out", str(out), "--quiet", full_after=FULL_AFTER)
     assert stopped.returncode == 1
-    chunk = out / STEPS_DIR / f"{read_manifest(uninterrupted)['chunks'][FULL_AFTER]}"
+    chunk = out / STEPS_DIR / f"{read_manifest(uninterrupted_run)['chunks'][FULL_AFTER]}"
     assert stopped.stderr == f"massgrade: error: {chunk}: No space left on device\n"
     manifest = read_manifest(out)
     assert manifest["status"] != "complete" and len(manifest["chunks"]) == FULL_AFTER
@@ -102,11 +76,11 @@ def test_a_full_disk_names_the_chunk_keeps_what_was_written_and_resume_finishes(
     step_index, _loop = load_checkpoint(loop_file)
     assert step_index > 0
 
-    resumed = _massgrade("run", str(experiment), "--out", str(out), "--quiet", "--resume")
+    resumed = _massgrade("run", str(experiment_file), "--out", str(out), "--quiet", "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    assert (out / SUMMARY_FILE).read_bytes() == (uninterrupted / SUMMARY_FILE).read_bytes()
-    for name in read_manifest(uninterrupted)["chunks"]:
-        assert (out / STEPS_DIR / name).read_bytes() == (uninterrupted / STEPS_DIR / name).read_bytes()
+    assert (out / SUMMARY_FILE).read_bytes() == (uninterrupted_run / SUMMARY_FILE).read_bytes()
+    for name in read_manifest(uninterrupted_run)["chunks"]:
+        assert (out / STEPS_DIR / name).read_bytes() == (uninterrupted_run / STEPS_DIR / name).read_bytes()
     assert (out / MANIFEST_FILE).is_file()
 
 
@@ -133,9 +107,9 @@ FILES = {f"{STEPS_DIR}/{chunk_name(1)}": ["read_steps", "truck_row_counts"],
 
 @pytest.mark.parametrize("how", ["truncated", "overwritten"])
 @pytest.mark.parametrize("name", sorted(FILES))
-def test_every_reader_refuses_a_corrupted_file_naming_it(name, how, uninterrupted, tmp_path, capsys):
+def test_every_reader_refuses_a_corrupted_file_naming_it(name, how, uninterrupted_run, tmp_path, capsys):
     run_dir = tmp_path / "run"
-    shutil.copytree(uninterrupted, run_dir)
+    shutil.copytree(uninterrupted_run, run_dir)
     _corrupt(run_dir / name, how)
     # A chunk's schema is in its footer, its truck ids in their own pages: overwritten pages elsewhere are found
     # by the readers that decode them (page checksums), so only read_steps must refuse an overwritten chunk.
@@ -152,14 +126,14 @@ def test_every_reader_refuses_a_corrupted_file_naming_it(name, how, uninterrupte
 
 
 @pytest.mark.parametrize("damaged", ["last chunk", "manifest"])
-def test_resume_starts_from_the_last_intact_checkpoint(damaged, experiment, uninterrupted, tmp_path):
+def test_resume_starts_from_the_last_intact_checkpoint(damaged, experiment_file, uninterrupted_run, tmp_path):
     """A run stopped after three chunks, then its last chunk or its manifest corrupted: --resume still ends whole."""
     out = tmp_path / "run"
-    assert _massgrade("run", str(experiment), "--out", str(out), "--quiet", full_after=3).returncode == 1
+    assert _massgrade("run", str(experiment_file), "--out", str(out), "--quiet", full_after=3).returncode == 1
     assert read_manifest(out)["chunks"] == [chunk_name(k) for k in range(3)]
     _corrupt(out / (f"{STEPS_DIR}/{chunk_name(2)}" if damaged == "last chunk" else MANIFEST_FILE), "overwritten")
     _state, loop_file = latest_checkpoint(out)
     assert loop_file.name.endswith(f"{1 if damaged == 'last chunk' else 2:05d}.pkl")
-    resumed = _massgrade("run", str(experiment), "--out", str(out), "--quiet", "--resume")
+    resumed = _massgrade("run", str(experiment_file), "--out", str(out), "--quiet", "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    assert (out / SUMMARY_FILE).read_bytes() == (uninterrupted / SUMMARY_FILE).read_bytes()
+    assert (out / SUMMARY_FILE).read_bytes() == (uninterrupted_run / SUMMARY_FILE).read_bytes()

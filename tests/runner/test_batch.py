@@ -8,8 +8,6 @@ import os
 import shutil
 import signal
 import socket
-import subprocess
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -25,26 +23,18 @@ from analysis.rundir import (
 )
 from runner.execute.batch import BatchFailedError, dask_executor, execute_batch, is_complete, plan_batch, run_batch
 from runner.cli.main import EXIT_BAD_INPUT, main
+from small_runs import experiment_toml, start_massgrade
 
-TINY = """
-name = "tiny"
-seed = 5
-[run]
-duration_s = 20.0
-[fleet]
-n_trucks = 2
-[scoring]
-warmup_s = 0.0
-converged_window_s = 5.0
-[[estimators]]
-name = "mffrls"
-kind = "mffrls"
-[[estimators]]
-name = "imm_ckf"
-kind = "imm_ckf"
-[grid]
-seed = [1, 2]
-"""
+#: The tiny grid's settings (:func:`small_runs.experiment_toml`): two seeds, two trucks, 20 s.
+TINY = {"name": "tiny", "seed": 5, "estimators": ("mffrls", "imm_ckf"), "run": {"duration_s": 20.0},
+        "fleet": {"n_trucks": 2}, "scoring": {"warmup_s": 0.0, "converged_window_s": 5.0}, "grid": {"seed": [1, 2]}}
+
+
+def _tiny(**changes) -> str:
+    """The tiny experiment's file text with ``changes`` to its settings."""
+    return experiment_toml(**{**TINY, **changes})
+
+
 _ORDER = [RUN_COLUMN, "estimator", "quantity", "truck_id"]
 
 
@@ -56,7 +46,7 @@ def _sorted(frame: pd.DataFrame) -> pd.DataFrame:
 @pytest.fixture(scope="module")
 def tiny_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("batch") / "tiny.toml"
-    path.write_text(TINY)
+    path.write_text(_tiny())
     return path
 
 
@@ -146,8 +136,7 @@ def test_the_dataset_reads_back_the_pooled_summary_and_every_step(pool_batch, ca
 @pytest.mark.sumo
 def test_a_failing_run_is_recorded_and_the_others_complete(tiny_file, pool, tmp_path, capsys):
     experiment = tmp_path / "fails.toml"
-    experiment.write_text(TINY.replace("seed = [1, 2]",
-                                       'seed = [1]\n"run.sumo_options" = [[], ["--no-such-option", "1"]]'))
+    experiment.write_text(_tiny(grid={"seed": [1], "run.sumo_options": [[], ["--no-such-option", "1"]]}))
     out = tmp_path / "out"
     assert main(["batch", str(experiment), "--out", str(out), "--workers", "2"]) == 1
     printed = capsys.readouterr().out
@@ -186,7 +175,7 @@ def test_resume_skips_complete_runs_and_reruns_half_done_and_edited_ones(pool_ba
     pd.testing.assert_frame_equal(restarted.summary, first.summary)  # a clean restart is bit-identical
 
     edited = tmp_path / "tiny.toml"
-    edited.write_text(TINY.replace("duration_s = 20.0", "duration_s = 15.0"))
+    edited.write_text(_tiny(run={"duration_s": 15.0}))
     items = plan_batch([str(edited)], [2, 3], out)
     changed = execute_batch(items, out, executor=pool)
     assert changed.changed == ["tiny-seed2"] and changed.ran == ["tiny-seed2", "tiny-seed3"]
@@ -229,10 +218,9 @@ def test_a_scheduler_address_where_none_listens_is_a_one_line_error():
 @pytest.mark.sumo
 def test_a_terminated_batch_keeps_its_complete_runs_and_resumes(pool, tmp_path):
     experiment = tmp_path / "three.toml"
-    experiment.write_text(TINY.replace("seed = [1, 2]", "seed = [1, 2, 3]"))
+    experiment.write_text(_tiny(grid={"seed": [1, 2, 3]}))
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "runner.cli.main", "batch", str(experiment), "--out", str(out), "--workers", "1"]
-    batch = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    batch = start_massgrade("batch", str(experiment), "--out", str(out), "--workers", "1")
     first = out / "tiny-seed1"
     deadline = time.monotonic() + 120
     while completed_hash(first) is None and batch.poll() is None and time.monotonic() < deadline:
@@ -252,8 +240,8 @@ def test_an_experiment_runs_on_a_users_own_net(straight_grade_net, pool, tmp_pat
     grade = 0.04
     shutil.copy(straight_grade_net(grade), tmp_path / "grade.net.xml")
     experiment = tmp_path / "own.toml"
-    experiment.write_text(TINY.replace('name = "tiny"', 'name = "own"').replace("seed = [1, 2]", "seed = [1]")
-                          + '[network]\nnet = "grade.net.xml"\nroutes = { climb = ["climb"] }\n')
+    experiment.write_text(_tiny(name="own", grid={"seed": [1]},
+                                network={"net": "grade.net.xml", "routes": {"climb": ["climb"]}}))
     out = tmp_path / "out"
     outcome = execute_batch(plan_batch([str(experiment)], None, out), out, executor=pool)
     assert not outcome.failures and outcome.ran == ["own-seed1"]
@@ -271,8 +259,8 @@ def test_an_experiment_runs_on_a_users_own_net(straight_grade_net, pool, tmp_pat
 @pytest.mark.sumo
 def test_runs_with_different_estimators_read_back_as_one_dataset_with_the_union_of_columns(pool, tmp_path):
     experiment = tmp_path / "variants.toml"
-    experiment.write_text(TINY.replace("seed = [1, 2]", 'seed = [1]\nestimators = [[{ name = "a", kind = "mffrls" }], '
-                                       '[{ name = "b", kind = "ffrls" }]]'))
+    experiment.write_text(_tiny(grid={"seed": [1], "estimators": [[{"name": "a", "kind": "mffrls"}],
+                                                                  [{"name": "b", "kind": "ffrls"}]]}))
     out = tmp_path / "out"
     outcome = execute_batch(plan_batch([str(experiment)], None, out), out, executor=pool)
     assert not outcome.failures and len(outcome.ran) == 2

@@ -22,20 +22,11 @@ from runner.experiment.schema import ExperimentError, parse_experiment
 from runner.logs.frames import LogError
 from runner.execute.replay import checked_variants, default_out_dir, replay_run
 from runner.execute.run import run_experiment
+from small_runs import estimator_tables
 
-OWN = """
-[[estimators]]
-name = "mffrls"
-kind = "mffrls"
-
-[[estimators]]
-name = "imm_ckf"
-kind = "imm_ckf"
-
-[[estimators]]
-name = "ckf_kinematic"
-kind = "ckf_kinematic"
-"""
+#: The recorded run's variants, each named after its kind.
+OWN_KINDS = ("mffrls", "imm_ckf", "ckf_kinematic")
+OWN = estimator_tables(*OWN_KINDS)
 #: New parameters: another Huber threshold, a slope filter fed by it, another Markov chain.
 NEW = """
 [[estimators]]
@@ -223,7 +214,7 @@ def test_a_replay_stopped_half_way_leaves_no_earlier_replays_results(runs, tmp_p
 def test_a_can_only_run_records_nan_for_what_its_signals_do_not_support_and_replays_it(tmp_path):
     """No accelerometer: the regression's mass and the kinematic filter's slope are NaN, live and in replay;
     rls_mf, which needs only the CAN signals, estimates both."""
-    experiment = _experiment(OWN + '\n[[estimators]]\nname = "rls_mf"\nkind = "rls_mf"\n', tmp_path, "can_only")
+    experiment = _experiment(estimator_tables(*OWN_KINDS, "rls_mf"), tmp_path, "can_only")
     run_experiment(experiment, tmp_path / "run", progress=False)
     steps = read_steps(tmp_path / "run")
     active = steps["sensor.wheel_speed_mps"].notna()

@@ -3,66 +3,30 @@
 import pickle
 import signal
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from analysis.rundir import (
-    CHUNK_GLOB, EXPERIMENT_FILE, MANIFEST_FILE, STEPS_DIR, SUMMARY_FILE, read_manifest,
-)
+from analysis.rundir import CHUNK_GLOB, EXPERIMENT_FILE, STEPS_DIR, SUMMARY_FILE, read_manifest
 from runner.cli.main import EXIT_BAD_INPUT, main
 from runner.sim.checkpoints import CHECKPOINT_VERSION, HEADER, checkpoint_version, latest_checkpoint, load_checkpoint
+from small_runs import experiment_toml, start_massgrade, wait_for_chunks
 
-EXPERIMENT = """
-name = "resume"
-seed = 4
-faults = "paper"
-[run]
-duration_s = 100.0
-rows_per_chunk = 500
-checkpoint_every_s = 0.0
-[fleet]
-n_trucks = 5
-[[estimators]]
-name = "mffrls"
-kind = "mffrls"
-[[estimators]]
-name = "imm_ckf"
-kind = "imm_ckf"
-"""
+#: The resumed experiment's settings (:func:`small_runs.experiment_toml`).
+SETTINGS = {"name": "resume", "seed": 4, "faults": "paper", "estimators": ("mffrls", "imm_ckf"),
+            "run": {"duration_s": 100.0, "rows_per_chunk": 500, "checkpoint_every_s": 0.0}, "fleet": {"n_trucks": 5}}
+EXPERIMENT = experiment_toml(**SETTINGS)
 
 
-def _run(args: list[str]) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "runner.cli.main", "run", *args, "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def _run(*args: str) -> subprocess.Popen:
+    return start_massgrade("run", *args, "--quiet")
 
 
 def _stop_after_chunks(run_dir: Path, process: subprocess.Popen, chunks: int, sig: int) -> None:
-    manifest = run_dir / MANIFEST_FILE
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        if manifest.is_file() and len(read_manifest(run_dir)["chunks"]) >= chunks:
-            break
-        time.sleep(0.05)
+    wait_for_chunks(run_dir, chunks)
     process.send_signal(sig)
     process.wait(timeout=60)
-
-
-@pytest.fixture(scope="module")
-def experiment(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("resume") / "resume.toml"
-    path.write_text(EXPERIMENT)
-    return path
-
-
-@pytest.fixture(scope="module")
-def uninterrupted(experiment) -> Path:
-    out = experiment.parent / "whole"
-    assert _run([str(experiment), "--out", str(out)]).wait(timeout=120) == 0
-    return out
 
 
 def _steps(run_dir: Path) -> pd.DataFrame:
@@ -72,35 +36,36 @@ def _steps(run_dir: Path) -> pd.DataFrame:
 
 @pytest.mark.sumo
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
-def test_resumed_run_equals_the_uninterrupted_one(experiment, uninterrupted, tmp_path, sig):
+def test_resumed_run_equals_the_uninterrupted_one(experiment_file, uninterrupted_run, tmp_path, sig):
     out = tmp_path / "stopped"
-    process = _run([str(experiment), "--out", str(out)])
+    process = _run(str(experiment_file), "--out", str(out))
     _stop_after_chunks(out, process, 2, sig)
     assert process.returncode == (130 if sig == signal.SIGTERM else -signal.SIGKILL)
     assert read_manifest(out)["status"] != "complete"
     assert latest_checkpoint(out) is not None
-    resumed = _run([str(experiment), "--out", str(out), "--resume"])
+    resumed = _run(str(experiment_file), "--out", str(out), "--resume")
     assert resumed.wait(timeout=120) == 0, resumed.stderr.read()
-    assert (out / SUMMARY_FILE).read_bytes() == (uninterrupted / SUMMARY_FILE).read_bytes()
-    pd.testing.assert_frame_equal(_steps(out), _steps(uninterrupted))
+    assert (out / SUMMARY_FILE).read_bytes() == (uninterrupted_run / SUMMARY_FILE).read_bytes()
+    pd.testing.assert_frame_equal(_steps(out), _steps(uninterrupted_run))
 
 
 @pytest.mark.sumo
-def test_resume_refuses_another_experiment_and_a_run_without_checkpoint(experiment, uninterrupted, tmp_path, capsys):
+def test_resume_refuses_another_experiment_and_a_run_without_checkpoint(experiment_file, uninterrupted_run, tmp_path,
+                                                                        capsys):
     other = tmp_path / "other.toml"
-    other.write_text(EXPERIMENT.replace("seed = 4", "seed = 5"))
-    assert main(["run", str(other), "--out", str(uninterrupted), "--resume", "--quiet"]) == EXIT_BAD_INPUT
+    other.write_text(experiment_toml(**{**SETTINGS, "seed": 5}))
+    assert main(["run", str(other), "--out", str(uninterrupted_run), "--resume", "--quiet"]) == EXIT_BAD_INPUT
     assert "cannot resume" in capsys.readouterr().err
     empty = tmp_path / "empty"
     empty.mkdir()
-    assert main(["run", str(experiment), "--out", str(empty), "--resume", "--quiet"]) == EXIT_BAD_INPUT
+    assert main(["run", str(experiment_file), "--out", str(empty), "--resume", "--quiet"]) == EXIT_BAD_INPUT
     assert EXPERIMENT_FILE in capsys.readouterr().err
 
 
 @pytest.mark.sumo
-def test_resume_refuses_a_checkpoint_of_another_version_in_one_line(experiment, tmp_path, capsys):
+def test_resume_refuses_a_checkpoint_of_another_version_in_one_line(experiment_file, tmp_path, capsys):
     out = tmp_path / "stopped"
-    _stop_after_chunks(out, _run([str(experiment), "--out", str(out)]), 2, signal.SIGTERM)
+    _stop_after_chunks(out, _run(str(experiment_file), "--out", str(out)), 2, signal.SIGTERM)
     _state, loop_file = latest_checkpoint(out)
     assert checkpoint_version(loop_file) == CHECKPOINT_VERSION == 4
     step_index, loop = load_checkpoint(loop_file)
@@ -110,7 +75,7 @@ def test_resume_refuses_a_checkpoint_of_another_version_in_one_line(experiment, 
     for data, version in ((unversioned, 1), (older, 3), (newer, 5)):
         loop_file.write_bytes(data)
         assert checkpoint_version(loop_file) == version
-        assert main(["run", str(experiment), "--out", str(out), "--resume", "--quiet"]) == EXIT_BAD_INPUT
+        assert main(["run", str(experiment_file), "--out", str(out), "--resume", "--quiet"]) == EXIT_BAD_INPUT
         error = capsys.readouterr().err
         assert error == (f"massgrade: error: {loop_file}: checkpoint version {version}; this massgrade reads "
                          "version 4 (run the experiment again without --resume)\n")
