@@ -5,7 +5,8 @@ experiment of a few trucks for a minute or so: :func:`experiment_toml` writes it
 settings, :func:`start_massgrade` starts ``massgrade`` in a process and :func:`wait_for_chunks`
 waits until a run has written some chunks.  The fixtures ``experiment_file`` and ``uninterrupted_run``
 (tests/conftest.py) write a test module's ``EXPERIMENT`` and run it once.  Importable from every test
-directory (``from small_runs import ...``): tests/conftest.py puts tests/ on ``sys.path``.
+directory (``from small_runs import ...``): pytest's default import mode (``prepend``) puts tests/,
+the root conftest's directory, on ``sys.path``.
 """
 
 from __future__ import annotations

@@ -102,16 +102,16 @@ class Family:
         return type(est) in self.classes and (self.composed is None or self.composed(est))
 
 
-def _outputs(names: tuple[str, ...], flags: tuple[str, ...], shape: tuple[int, int]) -> dict[str, np.ndarray]:
-    """Fresh output arrays (V, R), float64 for the estimates, bool for ``flags`` (two allocations)."""
-    is_flag = [name in flags for name in names]
+def _outputs(names: tuple[str, ...], shape: tuple[int, int]) -> dict[str, np.ndarray]:
+    """Fresh output arrays (V, R), float64 for the estimates, bool for the flags (``FLAG_OUTPUTS``; two
+    allocations)."""
+    is_flag = [name in FLAG_OUTPUTS for name in names]
     estimates = iter(np.empty((len(names) - sum(is_flag), *shape)))
     raised = iter(np.empty((sum(is_flag), *shape), dtype=bool))
     return {name: next(raised) if flag else next(estimates) for name, flag in zip(names, is_flag)}
 
 
 _MASS_OUT = ("mass_kg", "mass_var_kg2")
-_FLAGS = ("updated", "gated", "reset")
 
 
 def _rls_params(est: FFRLS) -> tuple[float, ...]:
@@ -172,28 +172,28 @@ def _imm_params(est: IMMCKF) -> tuple[float, ...]:
 
 
 def _run_rls(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
-    out = _outputs((*_MASS_OUT, "updated", "gated"), _FLAGS, (len(params), inputs.n_rows))
+    out = _outputs((*_MASS_OUT, "updated", "gated"), (len(params), inputs.n_rows))
     rls_rows(floats, params, inputs.slots, inputs.speed, inputs.brake, inputs.shifting, inputs.force, inputs.excitation,
              inputs.regression_present, *out.values())
     return out
 
 
 def _run_excited(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
-    out = _outputs((*_MASS_OUT, "updated", "gated"), _FLAGS, (len(params), inputs.n_rows))
+    out = _outputs((*_MASS_OUT, "updated", "gated"), (len(params), inputs.n_rows))
     excited_rows(floats, params, inputs.slots, inputs.dt, inputs.active, inputs.speed, inputs.brake, inputs.shifting,
                  inputs.force, inputs.excitation, inputs.regression_present, *out.values())
     return out
 
 
 def _run_offset(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
-    out = _outputs((*_MASS_OUT, "offset_mps2", "updated", "gated"), _FLAGS, (len(params), inputs.n_rows))
+    out = _outputs((*_MASS_OUT, "offset_mps2", "updated", "gated"), (len(params), inputs.n_rows))
     offset_rows(floats, flags, params, inputs.slots, inputs.speed, inputs.brake, inputs.shifting, inputs.force,
                 inputs.excitation, inputs.regression_present, *out.values())
     return out
 
 
 def _run_rls_mf(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
-    out = _outputs((*_MASS_OUT, "slope_rad", "slope_var_rad2", "updated", "gated"), _FLAGS,
+    out = _outputs((*_MASS_OUT, "slope_rad", "slope_var_rad2", "updated", "gated"),
                    (len(params), inputs.n_rows))
     rls_mf_rows(floats, params, inputs.slots, inputs.dt, inputs.active, inputs.speed, inputs.brake, inputs.shifting,
                 inputs.force, inputs.rolling_accel, *out.values())
@@ -207,7 +207,7 @@ def _shift_params(est: ShiftMass) -> tuple[float, ...]:
 
 
 def _run_shift(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
-    out = _outputs(ShiftMass.outputs, FLAG_OUTPUTS, (len(params), inputs.n_rows))
+    out = _outputs(ShiftMass.outputs, (len(params), inputs.n_rows))
     shift_rows(floats, flags, params, inputs.slots, inputs.t, inputs.dt, inputs.active, inputs.speed, inputs.brake,
                inputs.shifting, inputs.traction, inputs.gear_ratio, inputs.engine_speed, *inputs.drivetrain,
                *out.values())
@@ -223,7 +223,7 @@ def _joint_params(est: JointEKF) -> tuple[float, ...]:
 
 
 def _run_joint(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
-    out = _outputs(JointEKF.outputs, FLAG_OUTPUTS, (len(params), inputs.n_rows))
+    out = _outputs(JointEKF.outputs, (len(params), inputs.n_rows))
     law = inputs.joint_law
     spread = inputs.dt[None, :] * params[:, JOINT_PARAMS.index("accel_input_std"), None]
     # (Δt σ_in)² with pow (an array exponent), as the reference's float ** 2; squaring differs in the last bit
@@ -242,13 +242,13 @@ def _slope_inputs(inputs: RowInputs) -> tuple[np.ndarray, ...]:
 
 
 def _run_filters(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
-    out = _outputs(("slope_rad", "slope_var_rad2", "updated", "gated", "reset"), _FLAGS, (len(params), inputs.n_rows))
+    out = _outputs(("slope_rad", "slope_var_rad2", "updated", "gated", "reset"), (len(params), inputs.n_rows))
     filter_rows(floats, params, mass, *_slope_inputs(inputs), *out.values())
     return out
 
 
 def _run_imm(floats, flags, params, inputs: RowInputs, mass) -> dict[str, np.ndarray]:
-    out = _outputs(("slope_rad", "slope_var_rad2", "p_kinematic", "p_dynamic", "updated", "gated", "reset"), _FLAGS,
+    out = _outputs(("slope_rad", "slope_var_rad2", "p_kinematic", "p_dynamic", "updated", "gated", "reset"),
                    (len(params), inputs.n_rows))
     imm_rows(floats, params, mass, *_slope_inputs(inputs), *out.values())
     return out

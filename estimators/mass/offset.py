@@ -67,7 +67,6 @@ from estimators.kernels import step_alone
 from estimators.mass.ffrls import MFFRLS
 
 
-
 def _prior_information(owner: str, residual_std: float, initial_mass_std_kg: float, initial_mass_kg: float,
                        initial_offset_std_mps2: float) -> tuple[float, float]:
     """The prior information of θ and c for unit residual variance, (σ/σ_m)² and (σ/(m₀ σ_b))².
@@ -80,7 +79,7 @@ def _prior_information(owner: str, residual_std: float, initial_mass_std_kg: flo
     try:
         information = ((residual_std / initial_mass_std_kg) ** 2,
                        (residual_std / (initial_mass_kg * initial_offset_std_mps2)) ** 2)
-    except OverflowError:
+    except (OverflowError, ZeroDivisionError):
         information = (math.inf, math.inf)
     if not all(0.0 < value < math.inf for value in information):
         raise ValueError(f"{owner}: hyperparameters residual_std={residual_std!r}, "
@@ -88,6 +87,7 @@ def _prior_information(owner: str, residual_std: float, initial_mass_std_kg: flo
                          f"initial_offset_std_mps2={initial_offset_std_mps2!r} give a prior information "
                          "(σ/σ_m)², (σ/(m₀ σ_b))² that is not a finite positive number")
     return information
+
 
 class MFFRLSOffset(MFFRLS):
     """Huber-weighted least squares of mass and force offset jointly, y = m φ + c, with a prior on c.

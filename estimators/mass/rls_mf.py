@@ -47,13 +47,12 @@ class RLSMultipleForgetting(Estimator):
     Why the full covariance instead of Vahidi et al.'s decoupled scalar
     gains: see the module docstring.
 
-    Parameter projection: θ₁ is kept in [1/max, 1/min] of ``mass_bounds_kg``
-    (a standard safeguard of adaptive laws; 1/m near zero would otherwise
-    map a small error of θ₁ to an unbounded mass).
-
-    and θ₂ in [−sin β_max, sin β_max] of ``slope_bound_rad`` (a wheel-speed
-    outlier differentiated at 10 Hz would otherwise drive sin β past ±1,
-    where arcsin and the variance below have no value).
+    Parameter projection (a standard safeguard of adaptive laws): θ₁ is kept
+    in [1/max, 1/min] of ``mass_bounds_kg`` (1/m near zero would otherwise
+    map a small error of θ₁ to an unbounded mass), and θ₂ in
+    [−sin β_max, sin β_max] of ``slope_bound_rad`` (a wheel-speed outlier
+    differentiated at 10 Hz would otherwise drive sin β past ±1, where arcsin
+    and the variance below have no value).
 
     v̇_x is the backward difference of consecutive wheel speeds (this baseline
     does not use the accelerometer, as in Vahidi et al.).  Variances by the

@@ -51,7 +51,8 @@ class ScalarRLSMultipleForgetting:
 
     Written from the equations, not from the batched code: u = [F_t − F_aero, −g],
     y = (v_k − v_{k−1})/Δt + f g, K = P u / (1 + uᵀ P u), θ += K (y − uᵀθ), θ₁ projected
-    onto [1/m_max, 1/m_min], P = D (P − K uᵀ P) D with D = diag(λ₁^{-1/2}, λ₂^{-1/2}).
+    onto [1/m_max, 1/m_min] and θ₂ onto [−sin β_max, sin β_max], P = D (P − K uᵀ P) D with
+    D = diag(λ₁^{-1/2}, λ₂^{-1/2}).
     """
 
     def __init__(self, params: dict):
@@ -80,6 +81,8 @@ class ScalarRLSMultipleForgetting:
         self.theta = self.theta + K * (y - u @ self.theta)
         lo, hi = self.p["mass_bounds_kg"]
         self.theta[0] = min(max(self.theta[0], 1.0 / hi), 1.0 / lo)
+        bound = math.sin(self.p["slope_bound_rad"])
+        self.theta[1] = min(max(self.theta[1], -bound), bound)
         self.P = self.D @ (self.P - np.outer(K, u) @ self.P) @ self.D
         return True
 

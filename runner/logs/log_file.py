@@ -116,11 +116,10 @@ def _read_parquet(path: Path) -> pd.DataFrame:
     except (pa.ArrowException, OSError) as err:
         raise LogError(f"{path}: not a parquet log ({str(err).splitlines()[0]})") from None
     except _METADATA_MISMATCH as err:
+        reason = f"{type(err).__name__}: {(str(err).splitlines() or [''])[0]}"
         if PANDAS_METADATA_KEY not in metadata:
-            raise
-        reason = (str(err).splitlines() or [""])[0]
-        raise LogError(f"{_DAMAGED.format(path=path)} does not describe its columns "
-                       f"({type(err).__name__}: {reason})") from None
+            raise LogError(f"{path}: a parquet file pandas cannot read as a table ({reason})") from None
+        raise LogError(f"{_DAMAGED.format(path=path)} does not describe its columns ({reason})") from None
 
 
 def read_table(path: str | Path) -> pd.DataFrame:

@@ -36,7 +36,7 @@ from sumo_net.files import write_atomically
 #: Layout of the pickled loop state.  Raise it whenever that state changes so that an
 #: older loop cannot go on correctly (an attribute of the loop, its components or an
 #: estimator added, removed or changed in meaning).
-CHECKPOINT_VERSION = 4
+CHECKPOINT_VERSION = 5
 #: Checkpoints kept on disk: the newest one and those of the chunks before it.
 KEPT_CHECKPOINTS = 3
 #: The header of a loop file, followed by the version and a newline.

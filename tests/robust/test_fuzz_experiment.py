@@ -94,17 +94,16 @@ def test_an_rls_mf_forgetting_factor_is_named_by_its_key(key, tmp_path):
         parse_experiment(apply(BASE, changes), SOURCE, tmp_path)
 
 
-@pytest.mark.parametrize("changes", [
-    [(("network", "spec"), "default"), (("network", "net"), 0.0)],  # net checked before spec is called unknown
-    [(("estimators", 0, "params", "kind"), 0.0)],                    # a hyperparameter named like create's kind
+@pytest.mark.parametrize("changes, named", [
+    ([(("network", "spec"), "default"), (("network", "net"), 0.0)], "net = 0.0"),  # net checked before spec
+    ([(("estimators", 0, "params", "kind"), 0.0)], "{'kind': 0.0}"),               # named like create's kind
 ], ids=["net-beside-spec", "params-kind"])
-def test_the_long_budget_findings_name_the_key_given(changes, tmp_path):
+def test_the_long_budget_findings_name_the_key_given(changes, named, tmp_path):
     document = apply(BASE, changes)
     with pytest.raises(ValueError) as err:
         parse_experiment(document, SOURCE, tmp_path)
-    (*_, key), value = changes[-1]
     message = str(err.value)
-    assert "\n" not in message and key in message and repr(value) in message, message
+    assert "\n" not in message and named in message, message
     _check_named(document, changes, tmp_path, document)  # and the property of the long budget holds
 
 

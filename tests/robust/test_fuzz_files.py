@@ -225,7 +225,7 @@ def _damage_pandas_metadata(path: Path, old: bytes, new: bytes) -> None:
     (b'"index_columns"', b'"\xffndex_columns"', "is not UTF-8 text (byte 2: 0xff)"),
     (b'"index_columns"', b'"index_columnz"', "does not describe its columns (KeyError: 'index_columns')"),
     (b'"time_s", "pandas_type": "float64", "numpy_type": "float64"',
-     b'"time_s", "pandas_type": "float64", "numpy_type": "flzat64"', "(TypeError: data type 'flzat64' not understood)"),
+     b'"time_s", "pandas_type": "float64", "numpy_type": "flzat64"', "does not describe its columns (TypeError: "),
 ], ids=["JSONDecodeError", "UnicodeDecodeError", "KeyError", "TypeError"])
 def test_a_parquet_log_with_damaged_pandas_metadata_is_bad_input(old, new, says, capsys, tmp_path):
     """Bytes of a real parquet log's pandas metadata changed: one line naming the file and the damage, exit 2."""

@@ -67,15 +67,15 @@ def test_resume_refuses_a_checkpoint_of_another_version_in_one_line(experiment_f
     out = tmp_path / "stopped"
     _stop_after_chunks(out, _run(str(experiment_file), "--out", str(out)), 2, signal.SIGTERM)
     _state, loop_file = latest_checkpoint(out)
-    assert checkpoint_version(loop_file) == CHECKPOINT_VERSION == 4
+    assert checkpoint_version(loop_file) == CHECKPOINT_VERSION == 5
     step_index, loop = load_checkpoint(loop_file)
     assert step_index >= 0 and loop.recorder.chunk_names
     unversioned = pickle.dumps((step_index, loop))  # what massgrade wrote before checkpoints carried a version
-    older, newer = HEADER + b"3\n" + unversioned, HEADER + b"5\n" + unversioned
-    for data, version in ((unversioned, 1), (older, 3), (newer, 5)):
+    older, newer = HEADER + b"4\n" + unversioned, HEADER + b"6\n" + unversioned
+    for data, version in ((unversioned, 1), (older, 4), (newer, 6)):
         loop_file.write_bytes(data)
         assert checkpoint_version(loop_file) == version
         assert main(["run", str(experiment_file), "--out", str(out), "--resume", "--quiet"]) == EXIT_BAD_INPUT
         error = capsys.readouterr().err
         assert error == (f"massgrade: error: {loop_file}: checkpoint version {version}; this massgrade reads "
-                         "version 4 (run the experiment again without --resume)\n")
+                         "version 5 (run the experiment again without --resume)\n")
