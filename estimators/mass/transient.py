@@ -243,9 +243,7 @@ class ShiftMass(Estimator):
         self._add_sample(frame, sample, active & ((regime == ENGAGED) | (regime == SHIFT)))
         full = active & (self.regime_ != NO_BLOCK) & (self.n_ * frame.dt_s >= self.block_s - 1e-9)
         updated |= self._close_blocks(full, frame.dt_s)
-        mass, var = self.estimate()
-        with np.errstate(invalid="ignore", divide="ignore"):
-            withheld = self._withheld(self.moment_ / self.info_)
+        mass, var, withheld = self.estimate()
         return {"mass_kg": mass, "mass_var_kg2": var, "updated": updated, "gated": sample["gated"],
                 "mass_withheld": withheld}
 
@@ -325,10 +323,11 @@ class ShiftMass(Estimator):
         """Slots whose events support an estimate: not :meth:`_withheld` and m̂ not NaN."""
         return ~self._withheld(mass) & ~np.isnan(mass)
 
-    def estimate(self) -> tuple[np.ndarray, np.ndarray]:
-        """m̂ = B/A clipped to ``mass_bounds_kg`` and 1/A, kg and kg², NaN where not supported."""
+    def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """m̂ = B/A clipped to ``mass_bounds_kg`` and 1/A, kg and kg², NaN where not supported; the withheld flags."""
         with np.errstate(invalid="ignore", divide="ignore"):
             mass = self.moment_ / self.info_
-            supported = self._supported(mass)
+            withheld = self._withheld(mass)
+            supported = ~withheld & ~np.isnan(mass)
             return (np.where(supported, np.clip(mass, *self.mass_bounds_kg), np.nan),
-                    np.where(supported, 1.0 / self.info_, np.nan))
+                    np.where(supported, 1.0 / self.info_, np.nan), withheld)
